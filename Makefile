@@ -1,0 +1,54 @@
+# Set-up and CI glue only. `make test` and `make report` work on a fresh machine with Python 3.11.
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+SCENES ?= scenes
+OUT    ?= out
+
+# Debian packages the project needs at run time: a libLLVM >= 17 for Dr.Jit's LLVM backend,
+# Chromium for the report's browser test, Mesa's EGL/llvmpipe for `phong-validate bench`.
+APT_PACKAGES := libllvm19 chromium libegl1 libegl-mesa0 libgl1-mesa-dri
+
+.PHONY: setup system-deps test render report bench clean
+
+setup: system-deps $(STAMP)
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null || { echo "error: $(PYTHON) not found; install Python 3.11" >&2; exit 2; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test,bench]'
+	@touch $@
+
+system-deps:
+	@missing=""; \
+	$(PYTHON) phong/backend.py --find-llvm >/dev/null 2>&1 || missing="$$missing libllvm19"; \
+	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
+	ls /usr/lib/*/libEGL_mesa.so.0 >/dev/null 2>&1 || missing="$$missing libegl1 libegl-mesa0 libgl1-mesa-dri"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Debian packages:$$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	  else \
+	    echo "error: missing system packages:$$missing" >&2; \
+	    echo "       install them with: sudo apt-get install$$missing" >&2; \
+	    echo "       (Dr.Jit needs a shared libLLVM >= 17; 15 and 16 crash, 14 is refused)" >&2; \
+	    exit 2; \
+	  fi; \
+	fi
+
+test: setup
+	$(BIN)/python -m pytest -q tests
+
+render: setup
+	$(BIN)/phong render $(SCENES) -o $(OUT)
+
+report: setup
+	$(BIN)/phong-validate run $(SCENES) -o reports/latest
+
+bench: setup
+	$(BIN)/phong-validate bench
+
+clean:
+	rm -rf $(VENV) $(OUT) reports build *.egg-info

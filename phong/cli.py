@@ -1,0 +1,122 @@
+"""``phong render``: scene files in, images out.
+
+    phong render SCENE.toml [-o OUT.exr|OUT.png] [--shading flat|gouraud|phong]
+                 [--model physical|classic] [--width W] [--height H] [--supersample K]
+                 [--backend llvm|cuda] [--exposure EV]
+    phong render scenes/ -o out/          # every *.toml of a folder, EXR + PNG per scene
+
+Exit status 0 when done, 2 on bad input or environment: one line on stderr naming the file and
+key, and no output file is written.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .scene import MODELS, SHADINGS
+
+
+class CliError(Exception):
+    """Bad input or environment: exit status 2 with this one-line message."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def scene_files(paths) -> list[Path]:
+    """The scene files named, folders expanded to their *.toml files (sorted)."""
+    out = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(p.glob("*.toml"))
+            if not found:
+                raise CliError(f"{p}: no *.toml scene files in this folder")
+            out.extend(found)
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise CliError(f"{p}: file not found")
+    return out
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="phong", description="Native Phong / Gouraud / flat renderer on Dr.Jit.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("render", help="render scene files to EXR / PNG")
+    r.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml files or folders of them")
+    r.add_argument("-o", "--output", help="OUT.exr or OUT.png for one scene; a folder otherwise (default: out/)")
+    r.add_argument("--shading", choices=SHADINGS, help="default: the scene's [render] shading, else phong")
+    r.add_argument("--model", choices=MODELS, help="default: the scene's [render] model, else physical")
+    r.add_argument("--width", type=positive_int)
+    r.add_argument("--height", type=positive_int)
+    r.add_argument("--supersample", type=positive_int, help="k: k x k samples per pixel, box filter")
+    r.add_argument("--backend", choices=("llvm", "cuda"), default="llvm")
+    r.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops (default 0)")
+    return p
+
+
+def _targets(files, output) -> list[tuple[Path, list[Path]]]:
+    if output and Path(output).suffix.lower() in (".exr", ".png"):
+        if len(files) != 1:
+            raise CliError(f"{output}: one output file for {len(files)} scenes; give a folder instead")
+        return [(files[0], [Path(output)])]
+    folder = Path(output or "out")
+    return [(f, [folder / f"{f.stem}.exr", folder / f"{f.stem}.png"]) for f in files]
+
+
+def render_command(args) -> int:
+    from . import backend, image, scene
+    from .render import Renderer
+    files = scene_files(args.scenes)
+    if args.supersample and args.supersample > 16:
+        raise CliError(f"--supersample: expected at most 16, got {args.supersample}")
+    plans = []
+    for f, outs in _targets(files, args.output):
+        plans.append((scene.load_scene(f), outs))   # validate every scene before writing anything
+    for s, outs in plans:
+        try:
+            frame = Renderer(s, args.backend).render(args.shading, args.model, args.supersample,
+                                                     args.width, args.height)
+        except backend.BackendError as e:
+            raise CliError(str(e)) from None
+        for out in outs:
+            image.write_image(out, frame.image, args.exposure)
+        st, tm = frame.stats, frame.timings
+        passes = ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in tm.items() if k != "total")
+        print(f"{s.name}: {st['width']}x{st['height']} {st['shading']}/{st['model']} k={st['supersample']} "
+              f"{st['triangles']} triangles -> {', '.join(map(str, outs))} in {1000 * tm['total']:.1f} ms ({passes})")
+    return 0
+
+
+def main(argv=None) -> int:
+    from .image import ImageError
+    from .scene import SceneError
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "render":
+            return render_command(args)
+    except (CliError, SceneError, ImageError) as e:
+        print(f"phong: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("phong: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,77 @@
+"""Which effects a scene calls for, and why. Both renderers simulate only these.
+
+| effect    | inferred on when                                          |
+|-----------|-----------------------------------------------------------|
+| shadows   | more than one object, or a non-convex one                 |
+| area      | the scene has an area light (N point samples natively)    |
+| specular  | some material has ks > 0                                  |
+| ambient   | the scene has an ``[ambient]`` table                      |
+| indirect  | only when ``[effects] indirect = true`` (Mitsuba ``path``) |
+
+``[effects]`` overrides shadows, specular, ambient and indirect; the reason then says so.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .materials import phong_params
+from .scene import AreaLight, Scene
+
+CONVEX_SHAPES = ("sphere", "box", "cylinder")
+
+
+@dataclass(frozen=True)
+class Effects:
+    shadows: bool
+    area: bool
+    specular: bool
+    ambient: bool
+    indirect: bool
+    reasons: tuple[tuple[str, str], ...] = ()
+
+    def reason(self, name: str) -> str:
+        return dict(self.reasons).get(name, "")
+
+    def as_dict(self) -> dict:
+        return {name: {"on": getattr(self, name), "why": self.reason(name)}
+                for name in ("shadows", "area", "specular", "ambient", "indirect")}
+
+
+def _convex(obj) -> bool:
+    return obj.shape in CONVEX_SHAPES or (obj.shape == "plane")
+
+
+def infer(scene: Scene) -> Effects:
+    """The effects the scene needs, each with a one-line reason; ``[effects]`` overrides."""
+    reasons = {}
+    n = len(scene.objects)
+    nonconvex = [o for o in scene.objects if not _convex(o)]
+    if n > 1:
+        shadows, reasons["shadows"] = True, f"{n} objects can occlude each other"
+    elif nonconvex:
+        shadows, reasons["shadows"] = True, f"a {nonconvex[0].shape} is not convex and can shadow itself"
+    else:
+        shadows, reasons["shadows"] = False, "a single convex object cannot cast a shadow on itself"
+    areas = sum(isinstance(l, AreaLight) for l in scene.lights)
+    area = areas > 0
+    reasons["area"] = (f"{areas} area light(s), sampled natively at "
+                       f"{', '.join(str(l.samples) for l in scene.lights if isinstance(l, AreaLight))} points"
+                       if area else "no area light")
+    glossy = [m.name for m in scene.materials if max(phong_params(m).ks) > 0]
+    specular = bool(glossy)
+    reasons["specular"] = f"ks > 0 in {', '.join(glossy)}" if glossy else "every material has ks = 0"
+    ambient = scene.ambient is not None and max(scene.ambient.radiance) > 0
+    reasons["ambient"] = "[ambient] is present" if ambient else "no [ambient] light"
+    indirect = False
+    reasons["indirect"] = "only simulated when [effects] indirect = true"
+    o = scene.effects
+    values = dict(shadows=shadows, specular=specular, ambient=ambient, indirect=indirect)
+    for name in values:
+        forced = getattr(o, name)
+        if forced is not None:
+            if forced != values[name]:
+                reasons[name] = f"[effects] {name} = {str(forced).lower()} (inferred: {reasons[name]})"
+            else:
+                reasons[name] = f"[effects] {name} = {str(forced).lower()}; {reasons[name]}"
+            values[name] = forced
+    return Effects(area=area, reasons=tuple(reasons.items()), **values)

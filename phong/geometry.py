@@ -1,0 +1,284 @@
+"""Geometry: primitives and mesh files as indexed triangle meshes in world space, with vertex normals.
+
+Every object becomes a :class:`Mesh` (float64 positions and unit vertex normals, int32 faces).
+The Mitsuba side of the harness builds its meshes from these very arrays, so both renderers
+see the same triangles.
+
+Primitives (local frame, then the object's ``center``, then its transform):
+
+- sphere: icosphere of ``subdivisions`` (20 * 4^s triangles) and ``radius``;
+- plane: a ``size = [w, h]`` rectangle facing ``normal``, a (2^s x 2^s)-quad grid; its in-plane axes
+  are :func:`frame` (normal), w along the first, h along the second (as area lights);
+- box: ``size = [x, y, z]``, each face a (2^s x 2^s)-quad grid with its own vertices;
+- cylinder: ``radius``, ``height`` along +y, 8 * 2^s sections, capped, caps with their own vertices;
+- torus: ``major_radius`` R in the xz plane, ``minor_radius`` r, 8 * 2^s x 4 * 2^s sections;
+- mesh: any file trimesh reads, path relative to the scene file.
+
+Normals: ``smooth`` is the area-weighted average of the faces around a vertex (n_v = normalize(
+sum_f A_f n_f)); ``face`` gives every triangle its own vertices with the face normal; ``analytic``
+is the exact surface normal of the primitive at each vertex (the lecture's parametric normals).
+Transforms move normals with the inverse transpose. Transform = T(translate) R(axis, angle) S(scale).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import trimesh
+
+from .scene import Object, Scene, SceneError, Transform
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    positions: np.ndarray   # (V, 3) float64, world space
+    normals: np.ndarray     # (V, 3) float64, unit
+    faces: np.ndarray       # (F, 3) int32
+    closed: bool = False    # watertight: back faces can never be seen from outside
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        return unit_face_normals(self.positions, self.faces)
+
+
+@dataclass(frozen=True, eq=False)
+class SceneGeometry:
+    """All objects concatenated: what the rasterizer consumes."""
+    meshes: tuple[Mesh, ...]
+    positions: np.ndarray     # (V, 3)
+    normals: np.ndarray       # (V, 3)
+    faces: np.ndarray         # (F, 3) int32
+    face_object: np.ndarray   # (F,) int32: the object each triangle belongs to
+
+    @property
+    def triangle_count(self) -> int:
+        return int(self.faces.shape[0])
+
+
+# --------------------------------------------------------------------------- frames & transforms
+
+def frame(n) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An orthonormal basis (t, b, n) around the unit vector n (Duff et al. 2017, as Mitsuba's
+    ``coordinate_system``); planes and area lights use it, so both renderers agree on them."""
+    n = np.asarray(n, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    sign = math.copysign(1.0, n[2])
+    a = -1.0 / (sign + n[2])
+    b = n[0] * n[1] * a
+    t = np.array([1.0 + sign * n[0] * n[0] * a, sign * b, -sign * n[0]])
+    bb = np.array([b, sign + n[1] * n[1] * a, -n[1]])
+    return t, bb, n
+
+
+def rotation(axis, angle_deg: float) -> np.ndarray:
+    """3x3 rotation about a unit axis by angle degrees (Rodrigues)."""
+    x, y, z = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    th = math.radians(angle_deg)
+    c, s, C = math.cos(th), math.sin(th), 1.0 - math.cos(th)
+    return np.array([[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+                     [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+                     [z * x * C - y * s, z * y * C + x * s, c + z * z * C]])
+
+
+def matrix(t: Transform) -> np.ndarray:
+    """4x4 matrix of T(translate) R(axis, angle) S(scale)."""
+    m = np.eye(4)
+    m[:3, :3] = rotation(t.axis, t.angle) @ np.diag(t.scale)
+    m[:3, 3] = t.translate
+    return m
+
+
+def transform_mesh(positions, normals, m: np.ndarray):
+    p = positions @ m[:3, :3].T + m[:3, 3]
+    n = normals @ np.linalg.inv(m[:3, :3])  # (M^-T n) as row vectors
+    return p, normalize_rows(n)
+
+
+def normalize_rows(v: np.ndarray, fallback=None) -> np.ndarray:
+    """Unit rows; a zero row becomes ``fallback`` (or stays zero), never NaN."""
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    ok = length > 1e-30
+    out = np.where(ok, v / np.where(ok, length, 1.0), 0.0)
+    if fallback is not None:
+        out = np.where(ok, out, fallback)
+    return out
+
+
+def unit_face_normals(positions, faces) -> np.ndarray:
+    p = positions[faces]
+    return normalize_rows(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+
+
+def smooth_normals(positions, faces) -> np.ndarray:
+    """Area-weighted vertex normals: the unnormalized cross product is 2 A n_f."""
+    p = positions[faces]
+    weighted = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    acc = np.zeros_like(positions)
+    for k in range(3):  # three vectorized scatters, one per triangle corner
+        np.add.at(acc, faces[:, k], weighted)
+    return normalize_rows(acc)
+
+
+def unshare(positions, faces):
+    """Every triangle gets its own three vertices (for face normals)."""
+    p = positions[faces].reshape(-1, 3)
+    f = np.arange(p.shape[0], dtype=np.int32).reshape(-1, 3)
+    return p, f
+
+
+# --------------------------------------------------------------------------- primitives
+# Each returns (positions, faces, analytic normals) in the local frame, centred at the origin.
+
+def _grid(nu: int, nv: int):
+    """Vertices (u, v) in [0, 1]^2 of an nu x nv quad grid and its counter-clockwise triangles."""
+    u, v = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="xy")
+    idx = np.arange((nu + 1) * (nv + 1)).reshape(nv + 1, nu + 1)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    return u.ravel(), v.ravel(), faces.astype(np.int32)
+
+
+def _rect(center, t, b, n, w, h, level):
+    u, v, faces = _grid(2 ** level, 2 ** level)
+    p = center + np.outer(u - 0.5, t) * w + np.outer(v - 0.5, b) * h
+    if np.dot(np.cross(t, b), n) < 0:
+        faces = faces[:, ::-1]
+    return p, faces, np.tile(n, (p.shape[0], 1))
+
+
+def sphere(radius, level):
+    m = trimesh.creation.icosphere(subdivisions=level, radius=1.0)
+    n = normalize_rows(np.asarray(m.vertices, dtype=np.float64))
+    return n * radius, np.asarray(m.faces, dtype=np.int32), n
+
+
+def plane(normal, size, level):
+    t, b, n = frame(normal)
+    return _rect(np.zeros(3), t, b, n, size[0], size[1], level)
+
+
+def box(size, level):
+    parts = []
+    ext = np.asarray(size, dtype=np.float64) / 2
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            t, b = np.roll(np.eye(3), -1, 0)[axis], np.roll(np.eye(3), -2, 0)[axis]
+            w, h = 2 * ext[(axis + 1) % 3], 2 * ext[(axis + 2) % 3]
+            parts.append(_rect(n * ext, t, b, n, w, h, level))
+    return _concat(parts)
+
+
+def cylinder(radius, height, level):
+    sections = 8 * 2 ** level
+    u, v, faces = _grid(sections, 1)
+    faces = np.where(faces % (sections + 1) == sections, faces - sections, faces)  # weld the seam
+    phi = 2 * np.pi * u
+    ring = np.stack([np.sin(phi), np.zeros_like(phi), np.cos(phi)], -1)
+    side = (ring * radius + np.outer(v - 0.5, [0, height, 0]), faces, ring)
+    parts = [side]
+    for sign in (-1.0, 1.0):
+        k = np.arange(sections)
+        rim = np.stack([np.sin(2 * np.pi * k / sections), np.zeros(sections), np.cos(2 * np.pi * k / sections)], -1)
+        p = np.vstack([[0, 0, 0], rim * radius]) + [0, sign * height / 2, 0]
+        f = np.stack([np.zeros(sections), 1 + k, 1 + (k + 1) % sections], -1).astype(np.int32)
+        if sign < 0:
+            f = f[:, ::-1]
+        parts.append((p, f, np.tile([0, sign, 0], (p.shape[0], 1))))
+    return _concat(parts)
+
+
+def torus(major, minor, level):
+    m = trimesh.creation.torus(major, minor, major_sections=8 * 2 ** level, minor_sections=4 * 2 ** level)
+    p = np.asarray(m.vertices, dtype=np.float64)
+    # trimesh builds it around z; our convention is the xz plane (axis +y)
+    p = p[:, [0, 2, 1]] * [1, 1, -1]
+    faces = np.asarray(m.faces, dtype=np.int32)
+    ring = p * [1, 0, 1]
+    core = normalize_rows(ring) * major
+    n = normalize_rows(p - core)
+    return p, faces, n
+
+
+def _concat(parts):
+    ps, fs, ns, offset = [], [], [], 0
+    for p, f, n in parts:
+        ps.append(p)
+        fs.append(f + offset)
+        ns.append(n)
+        offset += p.shape[0]
+    return np.vstack(ps), np.vstack(fs).astype(np.int32), np.vstack(ns)
+
+
+# --------------------------------------------------------------------------- objects
+
+def _primitive(obj: Object):
+    s = obj.subdivisions
+    if obj.shape == "sphere":
+        return sphere(obj.radius, s)
+    if obj.shape == "plane":
+        return plane(obj.normal, obj.size, s)
+    if obj.shape == "box":
+        return box(obj.size, s)
+    if obj.shape == "cylinder":
+        return cylinder(obj.radius, obj.height, s)
+    if obj.shape == "torus":
+        return torus(obj.major_radius, obj.minor_radius, s)
+    raise ValueError(obj.shape)
+
+
+def load_mesh_file(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        m = trimesh.load(str(path), force="mesh", process=True)
+    except Exception as e:  # noqa: BLE001 - trimesh raises many types for unreadable files
+        raise SceneError(file_for_errors, key, f"cannot read mesh {path}: {e}") from None
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise SceneError(file_for_errors, key, f"mesh {path} holds no triangles")
+    p = np.asarray(m.vertices, dtype=np.float64)
+    if not np.isfinite(p).all():
+        raise SceneError(file_for_errors, key, f"mesh {path} has non-finite vertex positions")
+    return p, np.asarray(m.faces, dtype=np.int32)
+
+
+def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
+    """One object as a world-space mesh with the normals it asks for."""
+    if obj.shape == "mesh":
+        p, f = load_mesh_file(obj.file, scene_file, f"object[{index}].file")
+        analytic = None
+    else:
+        p, f, analytic = _primitive(obj)
+        p = p + np.asarray(obj.center)
+    m = matrix(obj.transform)
+    closed = obj.shape in ("sphere", "box", "cylinder", "torus") or _watertight(p, f)
+    if obj.normals == "face":
+        p, f = unshare(p, f)
+        p, _ = transform_mesh(p, np.zeros_like(p), m)
+        n = np.repeat(unit_face_normals(p, f), 3, axis=0)
+    else:
+        if obj.normals == "analytic":
+            p, n = transform_mesh(p, analytic, m)
+        else:
+            p, _ = transform_mesh(p, np.zeros_like(p), m)
+            n = smooth_normals(p, f)
+    return Mesh(p, n, f.astype(np.int32), closed)
+
+
+def _watertight(p, f) -> bool:
+    try:
+        return bool(trimesh.Trimesh(p, f, process=False).is_watertight)
+    except Exception:  # noqa: BLE001
+        return False
+
+
+@lru_cache(maxsize=32)
+def scene_geometry(scene: Scene) -> SceneGeometry:
+    """Every object of the scene, concatenated (cached per scene: scenes are immutable)."""
+    meshes = tuple(object_mesh(o, scene.path, i) for i, o in enumerate(scene.objects))
+    offsets = np.cumsum([0] + [m.positions.shape[0] for m in meshes])
+    faces = np.vstack([m.faces + off for m, off in zip(meshes, offsets)]).astype(np.int32)
+    face_object = np.concatenate([np.full(m.faces.shape[0], i, np.int32) for i, m in enumerate(meshes)])
+    return SceneGeometry(meshes, np.vstack([m.positions for m in meshes]),
+                         np.vstack([m.normals for m in meshes]), faces, face_object)

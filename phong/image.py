@@ -1,0 +1,103 @@
+"""Images: EXR (float32 linear, through OpenEXR) and PNG (sRGB-encoded with colour-science).
+
+PNG display transform: v = sRGB_OETF(clip(exposure_scale * L, 0, 1)), exposure_scale =
+2^exposure. Writes are atomic: a temporary name in the same folder, then a rename, so a failed
+write never leaves a half-written file behind.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+EXTENSIONS = (".exr", ".png")
+
+
+class ImageError(ValueError):
+    pass
+
+
+def _atomic(path: Path, write):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _check(image) -> np.ndarray:
+    a = np.asarray(image, dtype=np.float32)
+    if a.ndim == 2:
+        a = np.repeat(a[:, :, None], 3, axis=2)
+    if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
+        raise ImageError(f"expected an (H, W, 3) image, got shape {a.shape}")
+    if a.shape[2] == 1:
+        a = np.repeat(a, 3, axis=2)
+    if not np.isfinite(a).all():
+        raise ImageError("image holds NaN or Inf values")
+    return np.ascontiguousarray(a)
+
+
+def srgb(image, exposure: float = 0.0) -> np.ndarray:
+    """8-bit sRGB of linear radiance (display transform of the module docstring)."""
+    import colour
+    v = np.clip(np.asarray(image, dtype=np.float64) * 2.0 ** exposure, 0.0, 1.0)
+    return np.round(colour.cctf_encoding(v, function="sRGB") * 255).astype(np.uint8)
+
+
+def write_exr(path, image, channels: str = "RGB"):
+    import OpenEXR
+    a = _check(image)
+    path = Path(path)
+
+    def write(tmp):
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+        with OpenEXR.File(header, {channels: a[:, :, :len(channels)]}) as f:
+            f.write(tmp)
+
+    _atomic(path, write)
+
+
+def read_exr(path) -> np.ndarray:
+    import OpenEXR
+    try:
+        with OpenEXR.File(str(path)) as f:
+            ch = f.channels()
+            if "RGB" in ch:
+                a = ch["RGB"].pixels
+            elif "RGBA" in ch:
+                a = ch["RGBA"].pixels[:, :, :3]
+            else:
+                a = next(iter(ch.values())).pixels
+    except Exception as e:  # noqa: BLE001 - OpenEXR raises RuntimeError / OSError variants
+        raise ImageError(f"{path}: cannot read EXR ({e})") from None
+    a = np.asarray(a, dtype=np.float32)
+    if a.ndim == 2:
+        a = a[:, :, None]
+    return a
+
+
+def write_png(path, image, exposure: float = 0.0):
+    from PIL import Image
+    a = srgb(_check(image), exposure)
+    path = Path(path)
+    _atomic(path, lambda tmp: Image.fromarray(a[:, :, :3], "RGB").save(tmp, format="PNG"))
+
+
+def write_image(path, image, exposure: float = 0.0):
+    """EXR or PNG by extension; atomic."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext == ".exr":
+        write_exr(path, image)
+    elif ext == ".png":
+        write_png(path, image, exposure)
+    else:
+        raise ImageError(f"{path}: unknown image type {ext!r}; expected .exr or .png")

@@ -1,0 +1,116 @@
+"""Lights: each gives, at a surface point p, the unit direction s to the light and the irradiance E
+on a surface facing it (physical model), or the light's number I taken as is (classic model).
+
+| light       | s                   | E (physical)                                  | I (classic)       |
+|-------------|---------------------|-----------------------------------------------|-------------------|
+| point       | (x - p) / d         | I / d^2                                       | I                 |
+| spot        | (x - p) / d         | I f(theta) / d^2                              | I f(theta)        |
+| directional | -direction          | E                                             | E                 |
+| area sample | (q_j - p) / d_j     | L (A / N) max(0, cos theta_e) / d_j^2          | L / N [cos > 0]   |
+
+with d the distance to the light, theta the angle between the spot axis and the ray from the
+light to p, f(theta) = clamp((cutoff - theta) / (cutoff - beam), 0, 1) (linear in the angle, as
+Mitsuba's ``spot``; a step at the cutoff when beam = cutoff), and for an area light of area A,
+N stratified samples q_j (the centres of an n x m grid of equal-area cells, mapped to the disk by
+Shirley and Chiu's concentric map), emitting on the side of its normal nl: cos theta_e = nl . (-s).
+
+All positions here are relative to the camera's eye (the renderer works in eye-relative
+coordinates to keep float32 precise far from the origin). d is clamped to >= 1e-6 x the scene's
+scale so that a light on the surface gives a large but finite E.
+"""
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import numpy as np
+
+from . import geometry
+from .scene import AreaLight, DirectionalLight, PointLight, SpotLight
+
+MIN_DISTANCE = 1e-7
+
+
+def _vec(t, v):
+    return t.Array3f(float(v[0]), float(v[1]), float(v[2]))
+
+
+def _towards(t, x, p):
+    """(s, d): unit direction from p to x and the distance, guarded at d -> 0."""
+    v = x - p
+    d = dr.maximum(dr.norm(v), MIN_DISTANCE)
+    return v / d, d
+
+
+def point(t, light: PointLight, x_rel, p, model: str):
+    s, d = _towards(t, _vec(t, x_rel), p)
+    I = _vec(t, light.intensity)
+    E = I * dr.rcp(d * d) if model == "physical" else I
+    return s, E, d
+
+
+def spot_falloff(theta, cutoff: float, beam: float):
+    """f(theta) in [0, 1]; angles in radians."""
+    if cutoff - beam <= 1e-9:
+        return dr.select(theta <= cutoff, 1.0, 0.0)
+    return dr.clip((cutoff - theta) / (cutoff - beam), 0.0, 1.0)
+
+
+def spot(t, light: SpotLight, x_rel, axis, p, model: str):
+    s, d = _towards(t, _vec(t, x_rel), p)
+    cos_theta = dr.clip(dr.dot(-s, _vec(t, axis)), -1.0, 1.0)
+    f = spot_falloff(dr.acos(cos_theta), math.radians(light.cutoff), math.radians(light.beam))
+    I = _vec(t, light.intensity) * f
+    E = I * dr.rcp(d * d) if model == "physical" else I
+    return s, E, d
+
+
+def directional(t, light: DirectionalLight, p, model: str):
+    s = -_vec(t, light.direction)
+    return s, _vec(t, light.irradiance) + 0.0 * p.x, dr.inf + 0.0 * p.x
+
+
+def grid_shape(n: int) -> tuple[int, int]:
+    """An nx x ny grid with nx * ny = n and nx the largest divisor <= sqrt(n)."""
+    nx = int(math.isqrt(n))
+    while n % nx:
+        nx -= 1
+    return n // nx, nx
+
+
+def concentric_disk(u, v):
+    """Shirley-Chiu: the unit square's cells map to equal-area cells of the unit disk."""
+    a, b = 2 * u - 1, 2 * v - 1
+    r = np.where(np.abs(a) > np.abs(b), a, b)
+    phi = np.where(np.abs(a) > np.abs(b), (np.pi / 4) * b / np.where(a == 0, 1, a),
+                   np.pi / 2 - (np.pi / 4) * a / np.where(b == 0, 1, b))
+    phi = np.where((a == 0) & (b == 0), 0.0, phi)
+    return r * np.cos(phi), r * np.sin(phi)
+
+
+def area_samples(light: AreaLight, eye, samples: int | None = None) -> np.ndarray:
+    """The N stratified sample points (N, 3), relative to the eye, float64."""
+    n = samples or light.samples
+    nx, ny = grid_shape(n)
+    u, v = np.meshgrid((np.arange(nx) + 0.5) / nx, (np.arange(ny) + 0.5) / ny, indexing="xy")
+    u, v = u.ravel(), v.ravel()
+    tb, bb, _ = geometry.frame(light.normal)
+    if light.shape == "rectangle":
+        x, y = (u - 0.5) * light.size[0], (v - 0.5) * light.size[1]
+    else:
+        x, y = concentric_disk(u, v)
+        x, y = x * light.radius, y * light.radius
+    q = np.asarray(light.center, dtype=np.float64) + np.outer(x, tb) + np.outer(y, bb)
+    return q - np.asarray(eye, dtype=np.float64)
+
+
+def area_sample(t, light: AreaLight, q, n_samples: int, p, model: str):
+    """(s, E, d) of one sample point q (an Array3f, eye-relative)."""
+    s, d = _towards(t, q, p)
+    cos_e = dr.dot(_vec(t, light.normal), -s)
+    L = _vec(t, light.radiance)
+    if model == "physical":
+        E = L * (light.area / n_samples) * dr.maximum(cos_e, 0.0) * dr.rcp(d * d)
+    else:
+        E = L * dr.select(cos_e > 0.0, 1.0 / n_samples, 0.0)
+    return s, E, d

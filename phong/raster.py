@@ -1,0 +1,292 @@
+"""Rasterization on Dr.Jit: clipping, triangle setup, scan conversion and the depth test.
+
+Data-parallel passes, no Python loop over triangles or pixels:
+
+1. vertex pass: eye-relative world positions to view coordinates and continuous pixel coordinates
+   (camera.py's projection, in samples: supersampling renders k W x k H samples);
+2. clipping against the near plane z = near: a triangle with one or two vertices behind it is cut
+   (Sutherland-Hodgman against one plane) into one or two triangles, the cut points computed from
+   the edge's lower-indexed vertex so that neighbours agree to the bit; none is dropped whole and
+   nothing is projected through w <= 0;
+3. triangle setup: vertices snapped to 1/256 sample, signed area (zero-area triangles are skipped,
+   back faces culled only where the caller says it cannot change the image), bounding box clamped
+   to the image, edge functions;
+4. fragment generation: one fragment per sample centre in each bounding box, found from a flat
+   fragment index by an inclusive prefix sum of per-triangle start marks (O(1) per fragment);
+5. depth test: ``scatter_reduce(Min)`` of packed keys (float32 view depth bits << 32 | triangle id)
+   into a visibility buffer, one UInt64 per sample; ~0 marks the background.
+
+Fill rule: every edge function is evaluated from its endpoints in a canonical (lexicographic)
+order, in float64 on coordinates snapped to 1/256, so two triangles that share an edge compute the
+exact same value with opposite signs; a sample exactly on an edge goes to the side the sample would
+fall on if nudged by (eps^2, eps). Shared edges are covered exactly once: watertight.
+
+Sample layout: the visibility buffer holds the k^2 samples of a pixel contiguously,
+index = (j W + i) k^2 + b k + a for sample (a, b) of pixel (i, j), so a box filter is a block sum.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import drjit as dr
+
+SNAP = 256.0
+EMPTY = 0xFFFF_FFFF_FFFF_FFFF
+CHUNK = 1 << 24  # fragments per pass: bounds memory at ~1 GB whatever the triangle sizes
+
+
+@dataclass
+class Visibility:
+    keys: object            # UInt64 per sample
+    width: int              # pixels
+    height: int
+    k: int                  # samples per pixel along each axis
+    fragments: int = 0
+    triangles: int = 0      # screen triangles after clipping and culling
+    clipped: int = 0        # input triangles cut by the near plane
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def samples(self) -> int:
+        return self.width * self.height * self.k * self.k
+
+
+def vertex_pass(t, view, positions):
+    """View coordinates (x, y, z) and pixel coordinates (X, Y) of eye-relative positions."""
+    x = dr.dot(positions, t.Array3f(*map(float, view.right)))
+    y = dr.dot(positions, t.Array3f(*map(float, view.up)))
+    z = dr.dot(positions, t.Array3f(*map(float, view.forward)))
+    return t.Array3f(x, y, z)
+
+
+def to_screen(t, view, v):
+    """Pixel coordinates of view coordinates v with v.z > 0."""
+    inv_z = dr.rcp(v.z)
+    X = (0.5 * view.width) * (1.0 + v.x * inv_z * (1.0 / view.tan_x))
+    Y = (0.5 * view.height) * (1.0 - v.y * inv_z * (1.0 / view.tan_y))
+    return X, Y, inv_z
+
+
+@dataclass
+class ScreenTriangles:
+    X: list            # 3 x Float
+    Y: list
+    inv_z: list        # 3 x Float: 1 / view depth, linear in screen space
+    tri: object        # UInt32: the input triangle (0xFFFFFFFF: none)
+
+
+def _clip_point(t, va, vb, ia, ib, near):
+    """The point on edge (a, b) at z = near, computed from the lower-indexed endpoint."""
+    swap = ib < ia
+    p = dr.select(swap, vb, va)
+    q = dr.select(swap, va, vb)
+    tt = (near - p.z) / (q.z - p.z)
+    out = dr.fma(q - p, tt, p)
+    out.z = t.Float(near) + 0.0 * out.z
+    return out
+
+
+def clip(t, view, vc, faces):
+    """Screen triangles of every input triangle in front of or across the near plane."""
+    near = float(view.near)
+    F = dr.width(faces[0])
+    idx = [faces[0], faces[1], faces[2]]
+    v = [dr.gather(t.Array3f, vc, i) for i in idx]
+    inside = [vv.z > near for vv in v]
+    n_in = t.UInt32(inside[0]) + t.UInt32(inside[1]) + t.UInt32(inside[2])
+    whole = n_in == 3
+    tri = dr.arange(t.UInt32, F)
+    X, Y, W = [], [], []
+    for vv in v:
+        x, y, w = to_screen(t, view, vv)
+        X.append(x), Y.append(y), W.append(w)
+    main = ScreenTriangles(X, Y, W, dr.select(whole, tri, 0xFFFFFFFF))
+    cut = dr.compress((n_in > 0) & (n_in < 3))
+    M = dr.width(cut)
+    if M == 0:
+        return main, 0
+    # rotate each cut triangle so that (one inside: the inside vertex) / (two inside: the outside
+    # vertex) comes first / last; rotation keeps the winding.
+    cidx = [dr.gather(t.UInt32, i, cut) for i in idx]
+    cv = [dr.gather(t.Array3f, vc, i) for i in cidx]
+    cin = [vv.z > near for vv in cv]
+    cn = t.UInt32(cin[0]) + t.UInt32(cin[1]) + t.UInt32(cin[2])
+    # shift r such that vertex r is "A": for one inside, the inside one; for two inside, the one
+    # after the outside one.
+    one = cn == 1
+    r = dr.select(one, dr.select(cin[0], 0, dr.select(cin[1], 1, 2)),
+                  dr.select(~cin[0], 1, dr.select(~cin[1], 2, 0)))
+    r = t.UInt32(r)
+
+    def pick(lst, k):
+        j = (r + k) % 3
+        return dr.select(j == 0, lst[0], dr.select(j == 1, lst[1], lst[2]))
+
+    A, B, C = (pick(cv, k) for k in range(3))
+    iA, iB, iC = (pick(cidx, k) for k in range(3))
+    AB = _clip_point(t, A, B, iA, iB, near)
+    AC = _clip_point(t, A, C, iA, iC, near)
+    BC = _clip_point(t, B, C, iB, iC, near)
+    # one inside: (A, AB, AC); two inside: (A, B, BC) and (A, BC, AC)
+    s0 = [A, dr.select(one, AB, B), dr.select(one, AC, BC)]
+    s1 = [A, BC, AC]
+    ctri = dr.gather(t.UInt32, tri, cut)
+    parts = [main]
+    for verts, valid in ((s0, t.Bool(True)), (s1, ~one)):
+        X, Y, W = [], [], []
+        for vv in verts:
+            x, y, w = to_screen(t, view, vv)
+            X.append(x), Y.append(y), W.append(w)
+        parts.append(ScreenTriangles(X, Y, W, dr.select(valid, ctri, 0xFFFFFFFF)))
+    return ScreenTriangles(
+        [dr.concat([p.X[k] for p in parts]) for k in range(3)],
+        [dr.concat([p.Y[k] for p in parts]) for k in range(3)],
+        [dr.concat([p.inv_z[k] for p in parts]) for k in range(3)],
+        dr.concat([p.tri for p in parts])), M
+
+
+def _snap(x):
+    return dr.round(x * SNAP) * (1.0 / SNAP)
+
+
+@dataclass
+class Setup:
+    x0: object; y0: object; bw: object; start: object; count: object   # noqa: E702
+    edges: list             # per edge: (Px, Py, dx, dy) Float64, m (Float: +-1), tie (Bool)
+    inv_z: list             # plane of 1/z: c0 + cx X + cy Y, float32
+    tri: object
+    total: int
+
+
+def setup(t, view, st: ScreenTriangles, cull=None):
+    """Bounding boxes, fragment counts and edge functions of the screen triangles.
+
+    ``cull`` (Bool per input triangle) marks triangles whose back faces may be skipped."""
+    W, H = view.width, view.height
+    X = [t.Float64(_snap(x)) for x in st.X]
+    Y = [t.Float64(_snap(y)) for y in st.Y]
+    area2 = (X[1] - X[0]) * (Y[2] - Y[0]) - (X[2] - X[0]) * (Y[1] - Y[0])
+    # the camera looks along +z with Y pointing down: counter-clockwise in the world is area2 < 0
+    front = area2 < 0
+    valid = (st.tri != 0xFFFFFFFF) & (area2 != 0) & dr.isfinite(area2)
+    if cull is not None:
+        tri_safe = dr.select(valid, st.tri, 0)
+        valid &= front | ~dr.gather(t.Bool, cull, tri_safe)
+    sigma = dr.select(area2 > 0, 1.0, -1.0)
+    xs = [t.Float(x) for x in X]
+    ys = [t.Float(y) for y in Y]
+    lo_x = dr.minimum(dr.minimum(xs[0], xs[1]), xs[2])
+    hi_x = dr.maximum(dr.maximum(xs[0], xs[1]), xs[2])
+    lo_y = dr.minimum(dr.minimum(ys[0], ys[1]), ys[2])
+    hi_y = dr.maximum(dr.maximum(ys[0], ys[1]), ys[2])
+    # sample centres c + 0.5 inside [lo, hi]
+    x0 = dr.clip(dr.ceil(lo_x - 0.5), 0.0, float(W))
+    x1 = dr.clip(dr.floor(hi_x - 0.5), -1.0, float(W - 1))
+    y0 = dr.clip(dr.ceil(lo_y - 0.5), 0.0, float(H))
+    y1 = dr.clip(dr.floor(hi_y - 0.5), -1.0, float(H - 1))
+    bw = dr.maximum(x1 - x0 + 1.0, 0.0)
+    bh = dr.maximum(y1 - y0 + 1.0, 0.0)
+    count = dr.select(valid, t.UInt32(bw) * t.UInt32(bh), 0)
+    edges = []
+    for a, b in ((1, 2), (2, 0), (0, 1)):  # edge k is opposite vertex k
+        canon = (X[a] < X[b]) | ((X[a] == X[b]) & (Y[a] < Y[b]))
+        Px, Py = dr.select(canon, X[a], X[b]), dr.select(canon, Y[a], Y[b])
+        Qx, Qy = dr.select(canon, X[b], X[a]), dr.select(canon, Y[b], Y[a])
+        m = sigma * dr.select(canon, 1.0, -1.0)       # oriented: m * E > 0 inside
+        tie = (m * dr.select(Qx > Px, 1.0, -1.0)) > 0  # the nudge (eps^2, eps) falls inside
+        edges.append((Px, Py, Qx - Px, Qy - Py, t.Float(m), tie))
+    # 1/z is affine in screen space: solve its plane from the three vertices (float64 for the
+    # solve, float32 coefficients relative to vertex 0)
+    inv_area = dr.select(area2 != 0, dr.rcp(area2), 0.0)
+    w = [t.Float64(v) for v in st.inv_z]
+    cx = ((w[1] - w[0]) * (Y[2] - Y[0]) - (w[2] - w[0]) * (Y[1] - Y[0])) * inv_area
+    cy = ((w[2] - w[0]) * (X[1] - X[0]) - (w[1] - w[0]) * (X[2] - X[0])) * inv_area
+    plane = (t.Float(X[0]), t.Float(Y[0]), st.inv_z[0], t.Float(cx), t.Float(cy))
+    start = dr.prefix_sum(count)
+    dr.eval(start, count, x0, y0, bw, edges, plane)
+    total = int(dr.sum(t.UInt64(count))[0]) if dr.width(count) else 0
+    return Setup(t.UInt32(x0), t.UInt32(y0), t.UInt32(bw), start, count, edges, list(plane),
+                 dr.select(valid, st.tri, 0), total)
+
+
+def _owner(t, s: Setup, f0: int, n: int):
+    """For fragments f0 .. f0+n-1: the screen triangle each belongs to.
+
+    owner(f) = #{t : start[t] <= f} - 1 (empty triangles share their successor's start, so they
+    are counted but never owners): one scatter of marks and one inclusive prefix sum."""
+    T = dr.width(s.start)
+    base = dr.sum(t.UInt32(s.start <= f0))
+    marks = dr.zeros(t.UInt32, n)
+    rel = s.start - f0
+    active = (s.start > f0) & (s.start < f0 + n)
+    dr.scatter_reduce(dr.ReduceOp.Add, marks, t.UInt32(1), dr.select(active, rel, 0), active)
+    owner = dr.cumsum(marks) + base - 1
+    return dr.minimum(owner, T - 1)
+
+
+def _div(t, l, d):
+    """(l // d, l % d) for UInt32, exact, through a float32 reciprocal and one correction."""
+    q = t.UInt32(dr.floor((t.Float(l) + 0.5) * dr.rcp(t.Float(dr.maximum(d, 1)))))
+    r = t.Int32(l) - t.Int32(q * d)
+    q = dr.select(r < 0, q - 1, dr.select(r >= t.Int32(d), q + 1, q))
+    return q, l - q * d
+
+
+def fragment_pass(t, view, s: Setup, keys, k: int, f0: int, n: int):
+    """Coverage, depth and the depth test of fragments f0 .. f0+n-1."""
+    W = view.width // k
+    owner = _owner(t, s, f0, n)
+    f = dr.arange(t.UInt32, f0, f0 + n)
+    local = f - dr.gather(t.UInt32, s.start, owner)
+    bw = dr.gather(t.UInt32, s.bw, owner)
+    dy, dx = _div(t, local, bw)
+    X = dr.gather(t.UInt32, s.x0, owner) + dx
+    Y = dr.gather(t.UInt32, s.y0, owner) + dy
+    cx = t.Float64(X) + 0.5
+    cy = t.Float64(Y) + 0.5
+    inside = t.Bool(True)
+    for Px, Py, ex, ey, m, tie in s.edges:
+        E = dr.gather(t.Float64, ex, owner) * (cy - dr.gather(t.Float64, Py, owner)) \
+            - dr.gather(t.Float64, ey, owner) * (cx - dr.gather(t.Float64, Px, owner))
+        Em = E * t.Float64(dr.gather(t.Float, m, owner))
+        inside &= (Em > 0) | ((E == 0) & dr.gather(t.Bool, tie, owner))
+    ox, oy, w0, wx, wy = s.inv_z
+    inv_z = dr.gather(t.Float, w0, owner) \
+        + dr.gather(t.Float, wx, owner) * (t.Float(cx) - dr.gather(t.Float, ox, owner)) \
+        + dr.gather(t.Float, wy, owner) * (t.Float(cy) - dr.gather(t.Float, oy, owner))
+    depth = dr.rcp(dr.maximum(inv_z, 1e-30))
+    inside &= depth > 0
+    key = (t.UInt64(dr.reinterpret_array(t.UInt32, depth)) << 32) | t.UInt64(dr.gather(t.UInt32, s.tri, owner))
+    if k == 1:
+        target = Y * W + X
+    else:
+        target = ((Y // k) * W + X // k) * (k * k) + (Y % k) * k + X % k
+    dr.scatter_reduce(dr.ReduceOp.Min, keys, key, target, inside)
+
+
+def rasterize(t, view, k: int, positions, faces, cull=None, timer=None) -> Visibility:
+    """The visibility buffer of eye-relative ``positions`` (Array3f) and ``faces`` (3 x UInt32)."""
+    timer = timer or _NullTimer()
+    with timer("vertex"):
+        vc = vertex_pass(t, view, positions)
+        dr.eval(vc)
+    with timer("setup"):
+        st, clipped = clip(t, view, vc, faces)
+        s = setup(t, view, st, cull)
+    keys = dr.full(t.UInt64, EMPTY, view.width * view.height)
+    with timer("fragments"):
+        for f0 in range(0, s.total, CHUNK):
+            fragment_pass(t, view, s, keys, k, f0, min(CHUNK, s.total - f0))
+            dr.eval(keys)
+    return Visibility(keys, view.width // k, view.height // k, k, s.total, int(dr.width(s.start)), clipped)
+
+
+class _NullTimer:
+    def __call__(self, name):
+        return self
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False

@@ -1,0 +1,234 @@
+"""The native renderer: a scene, a shading and a model in; linear radiance out.
+
+``Renderer(scene)`` uploads the scene once (eye-relative positions, normals, per-object Phong
+coefficients, lights) and renders frames: vertex pass, clipping and setup, fragments and depth
+test (raster.py), one deferred shading pass (shading.py), then the box filter over the k x k
+samples of a pixel. ``phong.render`` is the one-call form.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import drjit as dr
+import numpy as np
+
+from . import backend, camera, effects as fx, geometry, lights as L, raster
+from . import shading as shade
+from .materials import phong_params
+from .scene import AreaLight, Scene, SpotLight
+
+BUFFER_NAMES = ("ambient", "diffuse", "specular", "n_dot_s", "silhouette", "object", "triangle",
+                "depth", "normal")
+
+
+class Timer:
+    """Per-pass wall time; each pass ends with the device idle (dr.sync_thread)."""
+
+    def __init__(self):
+        self.times: dict[str, float] = {}
+
+    def __call__(self, name):
+        self._name = name
+        return self
+
+    def __enter__(self):
+        self._t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        dr.sync_thread()
+        self.times[self._name] = self.times.get(self._name, 0.0) + time.perf_counter() - self._t0
+        return False
+
+
+@dataclass
+class DeviceLight:
+    host: object
+    x: tuple | None = None       # eye-relative position
+    axis: tuple | None = None    # spot axis
+    q: object = None             # area samples, Array3f, eye-relative
+    n: int = 0
+
+
+@dataclass
+class DeviceScene:
+    positions: object
+    normals: object
+    faces: list
+    face_object: object
+    vertex_object: object
+    ka: object
+    kd: object
+    ks: object
+    alpha: object
+    lights: list
+    ambient: tuple
+    effects: fx.Effects
+    cull: object
+
+
+@dataclass
+class Frame:
+    """A rendered image and what the harness may want beside it."""
+    image: np.ndarray                       # (H, W, 3) float32 linear radiance
+    timings: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
+    buffers: dict = field(default_factory=dict)
+
+
+def _upload(t, scene: Scene, geo: geometry.SceneGeometry, effects: fx.Effects, area_samples=None) -> DeviceScene:
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    rel = geo.positions - eye  # float64 on the host, float32 only once small
+
+    def a3(x):
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        return t.Array3f(t.Float(x[:, 0]), t.Float(x[:, 1]), t.Float(x[:, 2]))
+
+    params = [phong_params(scene.material(o.material)) for o in scene.objects]
+    counts = [m.positions.shape[0] for m in geo.meshes]
+    lights = []
+    for h in scene.lights:
+        if isinstance(h, AreaLight):
+            q = L.area_samples(h, eye, area_samples)
+            lights.append(DeviceLight(h, q=a3(q), n=q.shape[0]))
+        elif isinstance(h, SpotLight):
+            axis = np.subtract(h.target, h.position)
+            lights.append(DeviceLight(h, x=tuple(np.subtract(h.position, eye)), axis=tuple(axis / np.linalg.norm(axis))))
+        elif hasattr(h, "position"):
+            lights.append(DeviceLight(h, x=tuple(np.subtract(h.position, eye))))
+        else:
+            lights.append(DeviceLight(h))
+    closed = np.array([m.closed for m in geo.meshes])
+    return DeviceScene(
+        positions=a3(rel), normals=a3(geo.normals),
+        faces=[t.UInt32(np.ascontiguousarray(geo.faces[:, c], dtype=np.uint32)) for c in range(3)],
+        face_object=t.UInt32(geo.face_object.astype(np.uint32)),
+        vertex_object=t.UInt32(np.repeat(np.arange(len(counts), dtype=np.uint32), counts)),
+        ka=a3([p.ka for p in params]), kd=a3([p.kd for p in params]), ks=a3([p.ks for p in params]),
+        alpha=t.Float(np.array([p.alpha for p in params], dtype=np.float32)),
+        lights=lights, ambient=tuple(scene.ambient.radiance) if scene.ambient else (0.0, 0.0, 0.0),
+        effects=effects, cull=t.Bool(closed[geo.face_object]) if closed.any() else None,
+    )
+
+
+def _numpy3(v, H, W, k):
+    """Array3f in block layout -> (H, W, k*k, 3) numpy."""
+    return np.stack([np.asarray(v.x), np.asarray(v.y), np.asarray(v.z)], -1).reshape(H, W, k * k, 3)
+
+
+class Renderer:
+    """A scene uploaded to a Dr.Jit backend, ready to render frames."""
+
+    def __init__(self, scene: Scene, backend_name: str = "llvm", area_samples: int | None = None):
+        self.scene = scene
+        self.t = backend.types_for(backend_name)
+        self.geometry = geometry.scene_geometry(scene)
+        self.effects = fx.infer(scene)
+        t0 = time.perf_counter()
+        self.dev = _upload(self.t, scene, self.geometry, self.effects, area_samples)
+        self.upload_seconds = time.perf_counter() - t0
+
+    def _cull_mask(self, view):
+        """Back faces of a closed mesh can only be seen from inside it or through a near-plane
+        cut: cull only the objects the camera is outside of and the near plane does not touch."""
+        if self.dev.cull is None:
+            return None
+        ok = []
+        for m in self.geometry.meshes:
+            z = (m.positions - view.eye) @ view.forward
+            ok.append(m.closed and z.min() > view.near)
+        ok = np.array(ok)
+        if not ok.any():
+            return None
+        return self.t.Bool(ok[self.geometry.face_object])
+
+    def render(self, shading: str | None = None, model: str | None = None, supersample: int | None = None,
+               width: int | None = None, height: int | None = None, buffers: bool = False) -> Frame:
+        s = self.scene
+        shading = shading or s.render.shading
+        model = model or s.render.model
+        k = supersample or s.render.supersample
+        t, dev = self.t, self.dev
+        view = camera.view(s.camera, k, width, height)
+        W, H = view.width // k, view.height // k
+        timer = Timer()
+        t_start = time.perf_counter()
+        vis = raster.rasterize(t, view, k, dev.positions, dev.faces, self._cull_mask(view), timer)
+        with timer("shade"):
+            d = shade.sample_rays(t, view, k)
+            surf = shade.Surface(t, dev, vis.keys, d)
+            if shading == "phong":
+                terms = shade.phong(t, dev, surf, model)
+            elif shading == "gouraud":
+                vt = shade.gouraud_vertices(t, dev, model)
+                dr.eval(vt)
+                terms = shade.gouraud(t, dev, surf, vt)
+            elif shading == "flat":
+                tt = shade.flat_triangles(t, dev, model)
+                dr.eval(tt)
+                terms = shade.flat(t, dev, surf, tt)
+            else:
+                raise ValueError(f"unknown shading {shading!r}; expected flat, gouraud or phong")
+            color = terms[0] + terms[1] + terms[2]
+            color = dr.select(dr.isfinite(color), dr.maximum(color, 0.0), 0.0)
+            if buffers:
+                dr.eval(color, terms, surf.obj, surf.tri, surf.n, surf.valid)
+            else:
+                dr.eval(color)
+        with timer("resolve"):
+            if k > 1:
+                inv = 1.0 / (k * k)
+                color = t.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
+            image = np.stack([np.asarray(color.x), np.asarray(color.y), np.asarray(color.z)], -1)
+            image = image.reshape(H, W, 3).astype(np.float32, copy=False)
+        total = time.perf_counter() - t_start
+        frame = Frame(image, dict(timer.times, total=total),
+                      dict(triangles=self.geometry.triangle_count, screen_triangles=vis.triangles,
+                           fragments=vis.fragments, clipped=vis.clipped, samples=vis.samples,
+                           shading=shading, model=model, supersample=k, width=W, height=H,
+                           backend=t.name, effects=self.effects.as_dict()))
+        if buffers:
+            frame.buffers = _buffers(terms, surf, vis, view, H, W, k)
+        return frame
+
+
+def _buffers(terms, surf, vis, view, H, W, k):
+    kk = k * k
+    valid = np.asarray(surf.valid).reshape(H, W, kk)
+    out = {name: _numpy3(term, H, W, k).mean(2).astype(np.float32)
+           for name, term in zip(("ambient", "diffuse", "specular"), terms)}
+    out["n_dot_s"] = np.asarray(terms[3]).reshape(H, W, kk).mean(2).astype(np.float32)
+    obj = np.where(valid, np.asarray(surf.obj).reshape(H, W, kk).astype(np.int32), -1)
+    tri = np.where(valid, np.asarray(surf.tri).reshape(H, W, kk).astype(np.int64), -1)
+    centre = (k // 2) * k + k // 2
+    out["object"] = obj[:, :, centre]
+    out["triangle"] = tri[:, :, centre].astype(np.int32)
+    keys = np.asarray(vis.keys).reshape(H, W, kk)
+    depth = (keys >> np.uint64(32)).astype(np.uint32).view(np.float32)
+    out["depth"] = np.where(valid[:, :, centre], depth[:, :, centre], np.inf).astype(np.float32)
+    out["normal"] = _numpy3(surf.n, H, W, k)[:, :, centre].astype(np.float32)
+    out["silhouette"] = silhouette(obj, H, W, k)
+    return out
+
+
+def silhouette(obj, H, W, k):
+    """A pixel whose footprint holds more than one object or the background: some sample of it
+    differs from a 4-neighbour sample (within the pixel or across its border)."""
+    fine = obj.reshape(H, W, k, k).transpose(0, 2, 1, 3).reshape(H * k, W * k)
+    edge = np.zeros_like(fine, dtype=bool)
+    dx = fine[:, 1:] != fine[:, :-1]
+    dy = fine[1:, :] != fine[:-1, :]
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:, :] |= dy
+    edge[:-1, :] |= dy
+    return edge.reshape(H, k, W, k).any(axis=(1, 3))
+
+
+def render(scene: Scene, shading: str | None = None, model: str | None = None, supersample: int | None = None,
+           backend: str = "llvm", width: int | None = None, height: int | None = None,
+           buffers: bool = False, frame: bool = False):
+    """Render ``scene`` natively: float32 (H, W, 3) linear radiance, or the whole Frame."""
+    f = Renderer(scene, backend).render(shading, model, supersample, width, height, buffers)
+    return f if (frame or buffers) else f.image
