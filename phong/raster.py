@@ -45,6 +45,7 @@ class Visibility:
     triangles: int = 0      # screen triangles after clipping and culling
     clipped: int = 0        # input triangles cut by the near plane
     timings: dict = field(default_factory=dict)
+    counts: object = None   # UInt32 fragments per sample, when asked for (tests)
 
     @property
     def samples(self) -> int:
@@ -232,7 +233,7 @@ def _div(t, l, d):
     return q, l - q * d
 
 
-def fragment_pass(t, view, s: Setup, keys, k: int, f0: int, n: int):
+def fragment_pass(t, view, s: Setup, keys, k: int, f0: int, n: int, counts=None):
     """Coverage, depth and the depth test of fragments f0 .. f0+n-1."""
     W = view.width // k
     owner = _owner(t, s, f0, n)
@@ -262,9 +263,11 @@ def fragment_pass(t, view, s: Setup, keys, k: int, f0: int, n: int):
     else:
         target = ((Y // k) * W + X // k) * (k * k) + (Y % k) * k + X % k
     dr.scatter_reduce(dr.ReduceOp.Min, keys, key, target, inside)
+    if counts is not None:  # a test aid: how many fragments landed on each sample
+        dr.scatter_reduce(dr.ReduceOp.Add, counts, t.UInt32(1), target, inside)
 
 
-def rasterize(t, view, k: int, positions, faces, cull=None, timer=None) -> Visibility:
+def rasterize(t, view, k: int, positions, faces, cull=None, timer=None, count=False) -> Visibility:
     """The visibility buffer of eye-relative ``positions`` (Array3f) and ``faces`` (3 x UInt32)."""
     timer = timer or _NullTimer()
     with timer("vertex"):
@@ -274,11 +277,14 @@ def rasterize(t, view, k: int, positions, faces, cull=None, timer=None) -> Visib
         st, clipped = clip(t, view, vc, faces)
         s = setup(t, view, st, cull)
     keys = dr.full(t.UInt64, EMPTY, view.width * view.height)
+    counts = dr.zeros(t.UInt32, view.width * view.height) if count else None
     with timer("fragments"):
         for f0 in range(0, s.total, CHUNK):
-            fragment_pass(t, view, s, keys, k, f0, min(CHUNK, s.total - f0))
-            dr.eval(keys)
-    return Visibility(keys, view.width // k, view.height // k, k, s.total, int(dr.width(s.start)), clipped)
+            fragment_pass(t, view, s, keys, k, f0, min(CHUNK, s.total - f0), counts)
+            dr.eval(keys, counts)
+    vis = Visibility(keys, view.width // k, view.height // k, k, s.total, int(dr.width(s.start)), clipped)
+    vis.counts = counts
+    return vis
 
 
 class _NullTimer:
