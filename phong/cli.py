@@ -11,10 +11,13 @@ key, and no output file is written.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
-from .scene import MODELS, SHADINGS
+from .scene import MODELS, SHADINGS, one_line
+
+MAX_SIZE = 16384   # pixels per side, as the scene loader allows
 
 
 class CliError(Exception):
@@ -23,7 +26,7 @@ class CliError(Exception):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        print(one_line(f"{self.prog}: error: {message}"), file=sys.stderr)
         sys.exit(2)
 
 
@@ -34,6 +37,16 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return v
 
 
@@ -65,12 +78,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=positive_int)
     r.add_argument("--supersample", type=positive_int, help="k: k x k samples per pixel, box filter")
     r.add_argument("--backend", choices=("llvm", "cuda"), default="llvm")
-    r.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops (default 0)")
+    r.add_argument("--exposure", type=finite_float, default=0.0, help="PNG exposure in stops (default 0)")
     return p
 
 
 def _targets(files, output) -> list[tuple[Path, list[Path]]]:
-    if output and Path(output).suffix.lower() in (".exr", ".png"):
+    """(scene file, output files) pairs: ``output`` is one .exr / .png file, or a folder."""
+    suffix = Path(output).suffix.lower() if output else ""
+    if suffix and suffix not in (".exr", ".png") and not Path(output).is_dir():
+        raise CliError(f"{output}: unknown image type {suffix!r}; expected OUT.exr, OUT.png or a folder")
+    if suffix in (".exr", ".png"):
         if len(files) != 1:
             raise CliError(f"{output}: one output file for {len(files)} scenes; give a folder instead")
         return [(files[0], [Path(output)])]
@@ -78,15 +95,34 @@ def _targets(files, output) -> list[tuple[Path, list[Path]]]:
     return [(f, [folder / f"{f.stem}.exr", folder / f"{f.stem}.png"]) for f in files]
 
 
-def render_command(args) -> int:
-    from . import backend, image, scene
-    from .render import Renderer
-    files = scene_files(args.scenes)
+def _check_limits(args):
     if args.supersample and args.supersample > 16:
         raise CliError(f"--supersample: expected at most 16, got {args.supersample}")
+    for flag in ("width", "height"):
+        v = getattr(args, flag)
+        if v and v > MAX_SIZE:
+            raise CliError(f"--{flag}: expected at most {MAX_SIZE}, got {v}")
+
+
+def _write(out: Path, img, exposure: float):
+    from . import image
+    try:
+        image.write_image(out, img, exposure)
+    except OSError as e:
+        raise CliError(f"{out}: cannot write ({e.strerror or e})") from None
+
+
+def render_command(args) -> int:
+    from . import backend, geometry, scene
+    from .render import Renderer
+    files = scene_files(args.scenes)
+    _check_limits(args)
     plans = []
-    for f, outs in _targets(files, args.output):
-        plans.append((scene.load_scene(f), outs))   # validate every scene before writing anything
+    for f, outs in _targets(files, args.output):   # validate every scene before writing anything
+        s = scene.load_scene(f)
+        if any(o.shape == "mesh" for o in s.objects):
+            geometry.scene_geometry(s)   # reads the mesh files (cached for the render)
+        plans.append((s, outs))
     for s, outs in plans:
         try:
             frame = Renderer(s, args.backend).render(args.shading, args.model, args.supersample,
@@ -94,7 +130,7 @@ def render_command(args) -> int:
         except backend.BackendError as e:
             raise CliError(str(e)) from None
         for out in outs:
-            image.write_image(out, frame.image, args.exposure)
+            _write(out, frame.image, args.exposure)
         st, tm = frame.stats, frame.timings
         passes = ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in tm.items() if k != "total")
         print(f"{s.name}: {st['width']}x{st['height']} {st['shading']}/{st['model']} k={st['supersample']} "
@@ -110,7 +146,7 @@ def main(argv=None) -> int:
         if args.command == "render":
             return render_command(args)
     except (CliError, SceneError, ImageError) as e:
-        print(f"phong: error: {e}", file=sys.stderr)
+        print(one_line(f"phong: error: {e}"), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("phong: interrupted", file=sys.stderr)

@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 
 import drjit as dr
 
-SNAP = 256.0
+SNAP = 16.0      # sub-sample precision of vertex positions: 1/16 sample
+SPAN = 32        # samples per span: a fragment-pass lane walks at most this many
 EMPTY = 0xFFFF_FFFF_FFFF_FFFF
-CHUNK = 1 << 24  # fragments per pass: bounds memory at ~1 GB whatever the triangle sizes
 
 
 @dataclass
@@ -146,83 +146,85 @@ def clip(t, view, vc, faces):
         dr.concat([p.tri for p in parts])), M
 
 
-def _snap(x):
-    return dr.round(x * SNAP) * (1.0 / SNAP)
-
-
 @dataclass
 class Setup:
-    x0: object; y0: object; bw: object; start: object; count: object   # noqa: E702
-    edges: list             # per edge: (Px, Py, dx, dy) Float64, m (Float: +-1), tie (Bool)
-    inv_z: list             # plane of 1/z: c0 + cx X + cy Y, float32
+    """Per screen triangle: its bounding box, its edge functions and its depth plane, and the
+    spans (row segments of at most SPAN samples) that fragment generation walks."""
+    x0: object; y0: object; bw: object; nseg: object; start: object   # noqa: E702
+    C: list                 # edge function at the box's first sample, + 1/2 where ties go inside
+    A: list                 # its step along +x per sample
+    B: list                 # its step along +y per sample
+    z00: object; zx: object; zy: object   # noqa: E702  1/z at the first sample and its steps
     tri: object
-    total: int
+    spans: int
+    fragments: int
 
 
 def setup(t, view, st: ScreenTriangles, cull=None):
-    """Bounding boxes, fragment counts and edge functions of the screen triangles.
+    """Bounding boxes, span counts and edge functions of the screen triangles.
 
+    Vertices are snapped to 1/SNAP sample; with sample centres at (16 x + 8, 16 y + 8) every
+    edge function value is an integer, computed exactly in float64, so two triangles that share an
+    edge compute exactly opposite values. A sample on an edge (E = 0) goes to the triangle it would
+    fall into if nudged by (eps^2, eps): the one where the edge's +y step B > 0 (or B = 0, A > 0).
     ``cull`` (Bool per input triangle) marks triangles whose back faces may be skipped."""
     W, H = view.width, view.height
-    X = [t.Float64(_snap(x)) for x in st.X]
-    Y = [t.Float64(_snap(y)) for y in st.Y]
+    X = [t.Float64(dr.round(x * SNAP)) for x in st.X]
+    Y = [t.Float64(dr.round(y * SNAP)) for y in st.Y]
     area2 = (X[1] - X[0]) * (Y[2] - Y[0]) - (X[2] - X[0]) * (Y[1] - Y[0])
     # the camera looks along +z with Y pointing down: counter-clockwise in the world is area2 < 0
     front = area2 < 0
     valid = (st.tri != 0xFFFFFFFF) & (area2 != 0) & dr.isfinite(area2)
     if cull is not None:
-        tri_safe = dr.select(valid, st.tri, 0)
-        valid &= front | ~dr.gather(t.Bool, cull, tri_safe)
+        valid &= front | ~dr.gather(t.Bool, cull, dr.select(valid, st.tri, 0))
     sigma = dr.select(area2 > 0, 1.0, -1.0)
-    xs = [t.Float(x) for x in X]
-    ys = [t.Float(y) for y in Y]
-    lo_x = dr.minimum(dr.minimum(xs[0], xs[1]), xs[2])
-    hi_x = dr.maximum(dr.maximum(xs[0], xs[1]), xs[2])
-    lo_y = dr.minimum(dr.minimum(ys[0], ys[1]), ys[2])
-    hi_y = dr.maximum(dr.maximum(ys[0], ys[1]), ys[2])
-    # sample centres c + 0.5 inside [lo, hi]
+    inv = 1.0 / SNAP
+    lo_x = dr.minimum(dr.minimum(X[0], X[1]), X[2]) * inv
+    hi_x = dr.maximum(dr.maximum(X[0], X[1]), X[2]) * inv
+    lo_y = dr.minimum(dr.minimum(Y[0], Y[1]), Y[2]) * inv
+    hi_y = dr.maximum(dr.maximum(Y[0], Y[1]), Y[2]) * inv
+    # the samples whose centres c + 0.5 lie in [lo, hi]
     x0 = dr.clip(dr.ceil(lo_x - 0.5), 0.0, float(W))
     x1 = dr.clip(dr.floor(hi_x - 0.5), -1.0, float(W - 1))
     y0 = dr.clip(dr.ceil(lo_y - 0.5), 0.0, float(H))
     y1 = dr.clip(dr.floor(hi_y - 0.5), -1.0, float(H - 1))
-    bw = dr.maximum(x1 - x0 + 1.0, 0.0)
-    bh = dr.maximum(y1 - y0 + 1.0, 0.0)
-    count = dr.select(valid, t.UInt32(bw) * t.UInt32(bh), 0)
-    edges = []
+    bw = dr.select(valid, dr.maximum(x1 - x0 + 1.0, 0.0), 0.0)
+    bh = dr.select(valid, dr.maximum(y1 - y0 + 1.0, 0.0), 0.0)
+    nseg = dr.ceil(bw * (1.0 / SPAN))
+    spans = t.UInt32(bh * nseg)
+    sx, sy = x0 * SNAP + SNAP / 2, y0 * SNAP + SNAP / 2
+    C, A, B = [], [], []
     for a, b in ((1, 2), (2, 0), (0, 1)):  # edge k is opposite vertex k
-        canon = (X[a] < X[b]) | ((X[a] == X[b]) & (Y[a] < Y[b]))
-        Px, Py = dr.select(canon, X[a], X[b]), dr.select(canon, Y[a], Y[b])
-        Qx, Qy = dr.select(canon, X[b], X[a]), dr.select(canon, Y[b], Y[a])
-        m = sigma * dr.select(canon, 1.0, -1.0)       # oriented: m * E > 0 inside
-        tie = (m * dr.select(Qx > Px, 1.0, -1.0)) > 0  # the nudge (eps^2, eps) falls inside
-        edges.append((Px, Py, Qx - Px, Qy - Py, t.Float(m), tie))
-    # 1/z is affine in screen space: solve its plane from the three vertices (float64 for the
-    # solve, float32 coefficients relative to vertex 0)
+        ex, ey = sigma * (X[b] - X[a]), sigma * (Y[b] - Y[a])
+        tie = (ex > 0) | ((ex == 0) & (ey < 0))
+        C.append(ex * (sy - Y[a]) - ey * (sx - X[a]) + dr.select(tie, 0.5, 0.0))
+        A.append(-ey * SNAP)
+        B.append(ex * SNAP)
+    # 1/z is affine in screen space: its plane through the three vertices, evaluated at the
+    # box's first sample in float64, then stepped in float32
     inv_area = dr.select(area2 != 0, dr.rcp(area2), 0.0)
     w = [t.Float64(v) for v in st.inv_z]
-    cx = ((w[1] - w[0]) * (Y[2] - Y[0]) - (w[2] - w[0]) * (Y[1] - Y[0])) * inv_area
-    cy = ((w[2] - w[0]) * (X[1] - X[0]) - (w[1] - w[0]) * (X[2] - X[0])) * inv_area
-    plane = (t.Float(X[0]), t.Float(Y[0]), st.inv_z[0], t.Float(cx), t.Float(cy))
-    start = dr.prefix_sum(count)
-    dr.eval(start, count, x0, y0, bw, edges, plane)
-    total = int(dr.sum(t.UInt64(count))[0]) if dr.width(count) else 0
-    return Setup(t.UInt32(x0), t.UInt32(y0), t.UInt32(bw), start, count, edges, list(plane),
-                 dr.select(valid, st.tri, 0), total)
+    zx = ((w[1] - w[0]) * (Y[2] - Y[0]) - (w[2] - w[0]) * (Y[1] - Y[0])) * inv_area * SNAP
+    zy = ((w[2] - w[0]) * (X[1] - X[0]) - (w[1] - w[0]) * (X[2] - X[0])) * inv_area * SNAP
+    z00 = w[0] + zx * ((sx - X[0]) * inv) + zy * ((sy - Y[0]) * inv)
+    start = dr.prefix_sum(spans)
+    fragments = dr.sum(t.UInt64(bw) * t.UInt64(bh))
+    total = dr.sum(t.UInt64(spans))
+    dr.eval(start, x0, y0, bw, nseg, C, A, B, z00, zx, zy, fragments, total)
+    return Setup(t.UInt32(x0), t.UInt32(y0), t.UInt32(bw), t.UInt32(nseg), start, C, A, B,
+                 t.Float(z00), t.Float(zx), t.Float(zy), dr.select(valid, st.tri, 0),
+                 int(total[0]) if dr.width(total) else 0, int(fragments[0]) if dr.width(fragments) else 0)
 
 
-def _owner(t, s: Setup, f0: int, n: int):
-    """For fragments f0 .. f0+n-1: the screen triangle each belongs to.
+def _owner(t, start, n: int):
+    """For spans 0 .. n-1: the screen triangle each belongs to.
 
     owner(f) = #{t : start[t] <= f} - 1 (empty triangles share their successor's start, so they
     are counted but never owners): one scatter of marks and one inclusive prefix sum."""
-    T = dr.width(s.start)
-    base = dr.sum(t.UInt32(s.start <= f0))
     marks = dr.zeros(t.UInt32, n)
-    rel = s.start - f0
-    active = (s.start > f0) & (s.start < f0 + n)
-    dr.scatter_reduce(dr.ReduceOp.Add, marks, t.UInt32(1), dr.select(active, rel, 0), active)
-    owner = dr.cumsum(marks) + base - 1
-    return dr.minimum(owner, T - 1)
+    active = start < n
+    dr.scatter_reduce(dr.ReduceOp.Add, marks, t.UInt32(1), dr.select(active, start, 0), active)
+    return dr.minimum(dr.cumsum(marks) - 1, dr.width(start) - 1)
 
 
 def _div(t, l, d):
@@ -233,38 +235,42 @@ def _div(t, l, d):
     return q, l - q * d
 
 
-def fragment_pass(t, view, s: Setup, keys, k: int, f0: int, n: int, counts=None):
-    """Coverage, depth and the depth test of fragments f0 .. f0+n-1."""
+def fragment_pass(t, view, s: Setup, keys, k: int, counts=None):
+    """Walk every span: coverage by the three edge functions, depth, and the depth test."""
     W = view.width // k
-    owner = _owner(t, s, f0, n)
-    f = dr.arange(t.UInt32, f0, f0 + n)
-    local = f - dr.gather(t.UInt32, s.start, owner)
-    bw = dr.gather(t.UInt32, s.bw, owner)
-    dy, dx = _div(t, local, bw)
-    X = dr.gather(t.UInt32, s.x0, owner) + dx
-    Y = dr.gather(t.UInt32, s.y0, owner) + dy
-    cx = t.Float64(X) + 0.5
-    cy = t.Float64(Y) + 0.5
-    inside = t.Bool(True)
-    for Px, Py, ex, ey, m, tie in s.edges:
-        E = dr.gather(t.Float64, ex, owner) * (cy - dr.gather(t.Float64, Py, owner)) \
-            - dr.gather(t.Float64, ey, owner) * (cx - dr.gather(t.Float64, Px, owner))
-        Em = E * t.Float64(dr.gather(t.Float, m, owner))
-        inside &= (Em > 0) | ((E == 0) & dr.gather(t.Bool, tie, owner))
-    ox, oy, w0, wx, wy = s.inv_z
-    inv_z = dr.gather(t.Float, w0, owner) \
-        + dr.gather(t.Float, wx, owner) * (t.Float(cx) - dr.gather(t.Float, ox, owner)) \
-        + dr.gather(t.Float, wy, owner) * (t.Float(cy) - dr.gather(t.Float, oy, owner))
-    depth = dr.rcp(dr.maximum(inv_z, 1e-30))
-    inside &= depth > 0
-    key = (t.UInt64(dr.reinterpret_array(t.UInt32, depth)) << 32) | t.UInt64(dr.gather(t.UInt32, s.tri, owner))
+    n = s.spans
+    owner = _owner(t, s.start, n)
+    g = lambda arr, T=t.Float64: dr.gather(T, arr, owner)  # noqa: E731
+    row, seg = _div(t, dr.arange(t.UInt32, n) - g(s.start, t.UInt32), g(s.nseg, t.UInt32))
+    i0 = seg * SPAN
+    i1 = dr.minimum(i0 + SPAN, g(s.bw, t.UInt32))
+    y = g(s.y0, t.UInt32) + row
+    x0 = g(s.x0, t.UInt32)
+    jr = t.Float64(row)
+    E = [g(C) + g(B) * jr for C, B in zip(s.C, s.B)]
+    A = [g(a) for a in s.A]
+    zx = g(s.zx, t.Float)
+    z_row = g(s.z00, t.Float) + g(s.zy, t.Float) * t.Float(row)
+    tri = t.UInt64(g(s.tri, t.UInt32))
     if k == 1:
-        target = Y * W + X
+        base = y * W
     else:
-        target = ((Y // k) * W + X // k) * (k * k) + (Y % k) * k + X % k
-    dr.scatter_reduce(dr.ReduceOp.Min, keys, key, target, inside)
-    if counts is not None:  # a test aid: how many fragments landed on each sample
-        dr.scatter_reduce(dr.ReduceOp.Add, counts, t.UInt32(1), target, inside)
+        base = (y // k) * W * (k * k) + (y % k) * k
+
+    def body(i):
+        fi = t.Float64(i)
+        inside = (E[0] + A[0] * fi > 0) & (E[1] + A[1] * fi > 0) & (E[2] + A[2] * fi > 0)
+        depth = dr.rcp(z_row + zx * t.Float(i))
+        inside &= depth > 0
+        x = x0 + i
+        target = base + x if k == 1 else base + (x // k) * (k * k) + x % k
+        key = (t.UInt64(dr.reinterpret_array(t.UInt32, depth)) << 32) | tri
+        dr.scatter_reduce(dr.ReduceOp.Min, keys, key, target, inside)
+        if counts is not None:  # a test aid: how many fragments landed on each sample
+            dr.scatter_reduce(dr.ReduceOp.Add, counts, t.UInt32(1), target, inside)
+        return (i + 1,)
+
+    dr.while_loop((t.UInt32(i0),), lambda i: i < i1, body)
 
 
 def rasterize(t, view, k: int, positions, faces, cull=None, timer=None, count=False) -> Visibility:
@@ -276,13 +282,14 @@ def rasterize(t, view, k: int, positions, faces, cull=None, timer=None, count=Fa
     with timer("setup"):
         st, clipped = clip(t, view, vc, faces)
         s = setup(t, view, st, cull)
-    keys = dr.full(t.UInt64, EMPTY, view.width * view.height)
+    # a kernel fills the buffer on all cores (a memset of a fresh allocation runs on one)
+    keys = t.UInt64(dr.arange(t.UInt32, view.width * view.height)) | EMPTY
     counts = dr.zeros(t.UInt32, view.width * view.height) if count else None
     with timer("fragments"):
-        for f0 in range(0, s.total, CHUNK):
-            fragment_pass(t, view, s, keys, k, f0, min(CHUNK, s.total - f0), counts)
-            dr.eval(keys, counts)
-    vis = Visibility(keys, view.width // k, view.height // k, k, s.total, int(dr.width(s.start)), clipped)
+        if s.spans:
+            fragment_pass(t, view, s, keys, k, counts)
+        dr.eval(keys, counts)
+    vis = Visibility(keys, view.width // k, view.height // k, k, s.fragments, int(dr.width(s.start)), clipped)
     vis.counts = counts
     return vis
 

@@ -172,16 +172,17 @@ class Renderer:
                 raise ValueError(f"unknown shading {shading!r}; expected flat, gouraud or phong")
             color = terms[0] + terms[1] + terms[2]
             color = dr.select(dr.isfinite(color), dr.maximum(color, 0.0), 0.0)
+            if k > 1:
+                inv = 1.0 / (k * k)
+                color = t.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
             if buffers:
                 dr.eval(color, terms, surf.obj, surf.tri, surf.n, surf.valid)
             else:
                 dr.eval(color)
+            rgb = dr.ravel(color)  # r, g, b triples: numpy sees an (H, W, 3) image without a copy
+            dr.eval(rgb)
         with timer("resolve"):
-            if k > 1:
-                inv = 1.0 / (k * k)
-                color = t.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
-            image = np.stack([np.asarray(color.x), np.asarray(color.y), np.asarray(color.z)], -1)
-            image = image.reshape(H, W, 3).astype(np.float32, copy=False)
+            image = np.asarray(rgb).reshape(H, W, 3)
         total = time.perf_counter() - t_start
         frame = Frame(image, dict(timer.times, total=total),
                       dict(triangles=self.geometry.triangle_count, screen_triangles=vis.triangles,

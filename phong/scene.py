@@ -31,7 +31,13 @@ class SceneError(ValueError):
 
     def __init__(self, file: str | Path | None, key: str, message: str):
         self.file, self.key, self.detail = (str(file) if file else "<scene>"), key, message
-        super().__init__(f"{self.file}: {key}: {message}" if key else f"{self.file}: {message}")
+        text = f"{self.file}: {key}: {message}" if key else f"{self.file}: {message}"
+        super().__init__(one_line(text))
+
+
+def one_line(text: str) -> str:
+    """``text`` with control and line-breaking characters escaped, so a message is one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 # --------------------------------------------------------------------------- the model
@@ -237,7 +243,7 @@ class _Reader:
         if isinstance(v, bool) or not isinstance(v, int):
             self.fail(k, f"expected an integer, got {_kind(v)}")
         if (lo is not None and v < lo) or (hi is not None and v > hi):
-            self.fail(k, f"expected an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v}")
+            self.fail(k, f"expected an integer in [{lo}, {hi if hi is not None else 'inf'}], got {_num(v)}")
         return v
 
     def string(self, k, default=None, *, choices=None, required=False) -> str:
@@ -310,7 +316,7 @@ def _kind(v) -> str:
     if isinstance(v, bool):
         return f"boolean {str(v).lower()}"
     if isinstance(v, (int, float)):
-        return f"number {v}"
+        return f"number {_num(v)}"
     if isinstance(v, str):
         return f"string {v!r}"
     if isinstance(v, list):
@@ -320,6 +326,13 @@ def _kind(v) -> str:
     return type(v).__name__
 
 
+def _num(v) -> str:
+    """A number for a message: as is when short, never thousands of digits (TOML integers are unbounded)."""
+    if isinstance(v, int) and abs(v) >= 10 ** 16:
+        return f"{float(v):g}" if abs(v) < 1e308 else "an integer beyond the float range"
+    return str(v)
+
+
 def _one_of(choices) -> str:
     return "one of " + ", ".join(f'"{c}"' for c in choices)
 
@@ -327,11 +340,11 @@ def _one_of(choices) -> str:
 def _check_number(r: _Reader, k, v, lo, hi, lo_open) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         r.fail(k, f"expected a number, got {_kind(v)}")
-    v = float(v)
-    if not math.isfinite(v):
+    if isinstance(v, float) and not math.isfinite(v):
         r.fail(k, f"expected a finite number, got {v}")
-    if abs(v) > 1e30:
-        r.fail(k, f"expected a number of reasonable magnitude (|x| <= 1e30), got {v}")
+    if abs(v) > 1e30:   # exact for Python ints of any size, which float() would overflow on
+        r.fail(k, f"expected a number of reasonable magnitude (|x| <= 1e30), got {_num(v)}")
+    v = float(v)
     if lo is not None and (v < lo or (lo_open and v == lo)):
         r.fail(k, f"expected a number {'>' if lo_open else '>='} {lo:g}, got {v:g}")
     if hi is not None and v > hi:
@@ -477,13 +490,21 @@ def _object(r: _Reader, file, materials: dict[str, Material]) -> Object:
     else:
         rel = r.string("file", required=True)
         path = (Path(file).parent / rel) if file else Path(rel)
-        if not path.is_file():
+        if not _is_file(path):
             r.fail("file", f"mesh file not found: {path}")
         kw["file"] = path
         if normals == "analytic":
             r.fail("normals", 'analytic normals need a primitive shape; use "smooth" or "face" for a mesh')
     r.done()
     return Object(**kw)
+
+
+def _is_file(path: Path) -> bool:
+    """Path.is_file, but False (not OSError) for names the OS refuses, e.g. too long."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
 
 
 def _light(r: _Reader) -> Light:
@@ -566,6 +587,8 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(path, "", f"cannot read the file ({e})") from None
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
+    except ValueError as e:   # TOMLDecodeError, or an integer of more than 4300 digits
         raise SceneError(path, "", f"invalid TOML: {e}") from None
+    except RecursionError:
+        raise SceneError(path, "", "invalid TOML: arrays or tables nested too deeply") from None
     return parse_scene(data, path)

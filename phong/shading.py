@@ -60,11 +60,15 @@ class Surface:
         u = dr.dot(tvec, pvec) * inv
         qvec = dr.cross(tvec, e1)
         v = dr.dot(d, qvec) * inv
+        dist = dr.dot(e2, qvec) * inv
+        # the hit on the triangle's plane is exact even where snapping to 1/16 sample put a
+        # sample a hair outside the triangle; the barycentrics used to interpolate are clamped
+        centroid = (p[0] + p[1] + p[2]) * (1.0 / 3.0)
+        self.p = dr.select(ok & (dist > 0), d * dist, centroid)
         u = dr.select(ok, dr.clip(u, 0.0, 1.0), 1.0 / 3.0)
         v = dr.select(ok, dr.clip(v, 0.0, 1.0 - u), 1.0 / 3.0)
         self.lam = (1.0 - u - v, u, v)
         self.idx = idx
-        self.p = p[0] * self.lam[0] + p[1] * self.lam[1] + p[2] * self.lam[2]
         self.ng = _normalize(dr.cross(e1, e2), t.Array3f(0, 0, 1))
         nv = [dr.gather(t.Array3f, dev.normals, i, self.valid) for i in idx]
         self.n = _normalize(nv[0] * self.lam[0] + nv[1] * self.lam[1] + nv[2] * self.lam[2], self.ng)

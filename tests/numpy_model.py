@@ -119,13 +119,17 @@ def shade(scene, triangle, shading="phong", model="physical"):
     tri = triangle[mask]
     f = geo.faces[tri]
     P, N = geo.positions, geo.normals
-    lam, _ = intersect(eye, d[mask], P[f[:, 0]], P[f[:, 1]], P[f[:, 2]])
-    lam = lam[..., None]
+    lam, dist = intersect(eye, d[mask], P[f[:, 0]], P[f[:, 1]], P[f[:, 2]])
+    # as the renderer: positions on the triangle's plane, barycentrics clamped to the triangle
+    # (a sample may lie up to 1/32 sample outside it after snapping)
+    u = np.clip(lam[:, 1], 0, 1)
+    v = np.clip(lam[:, 2], 0, 1 - u)
+    lam = np.stack([1 - u - v, u, v], -1)[..., None]
     ng = unit(np.cross(P[f[:, 1]] - P[f[:, 0]], P[f[:, 2]] - P[f[:, 0]]))
     obj = geo.face_object[tri]
     out = np.zeros(triangle.shape + (3,))
     if shading == "phong":
-        p = np.sum(lam * P[f], 1)
+        p = eye + dist[:, None] * d[mask]
         n = unit(np.sum(lam * N[f], 1))
         terms = reflect(scene, p, n, ng, -d[mask], material_arrays(scene, geo, obj), model)
     elif shading == "gouraud":
