@@ -26,6 +26,10 @@ NEAR_FRACTION = 1e-3
 
 @dataclass(frozen=True)
 class View:
+    """What the rasterizer projects through: a camera, or a light's shadow-map face.
+
+    ``origin`` is relative to the camera's eye (the renderer's coordinates); for an orthographic
+    view (``ortho``) tan_x / tan_y are the half extents in metres instead of tangents."""
     eye: np.ndarray
     right: np.ndarray
     up: np.ndarray
@@ -35,6 +39,8 @@ class View:
     width: int        # in samples (pixels x supersample)
     height: int
     near: float
+    origin: tuple = (0.0, 0.0, 0.0)
+    ortho: bool = False
 
 
 def frame(cam: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -40,13 +40,14 @@ def positive_int(text: str) -> int:
     return v
 
 
-def finite_float(text: str) -> float:
+def stops(text: str) -> float:
+    """An exposure in stops EV, finite and |EV| <= 100 (the PNG is scaled by 2^EV)."""
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    if not (math.isfinite(v) and abs(v) <= 100):
+        raise argparse.ArgumentTypeError(f"expected a finite number of stops in [-100, 100], got {text!r}")
     return v
 
 
@@ -78,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=positive_int)
     r.add_argument("--supersample", type=positive_int, help="k: k x k samples per pixel, box filter")
     r.add_argument("--backend", choices=("llvm", "cuda"), default="llvm")
-    r.add_argument("--exposure", type=finite_float, default=0.0, help="PNG exposure in stops (default 0)")
+    r.add_argument("--exposure", type=stops, default=0.0, help="PNG exposure in stops (default 0)")
     return p
 
 

@@ -53,7 +53,9 @@ class Visibility:
 
 
 def vertex_pass(t, view, positions):
-    """View coordinates (x, y, z) and pixel coordinates (X, Y) of eye-relative positions."""
+    """View coordinates (x, y, z) of eye-relative positions."""
+    if any(view.origin):
+        positions = positions - t.Array3f(*map(float, view.origin))
     x = dr.dot(positions, t.Array3f(*map(float, view.right)))
     y = dr.dot(positions, t.Array3f(*map(float, view.up)))
     z = dr.dot(positions, t.Array3f(*map(float, view.forward)))
@@ -61,7 +63,12 @@ def vertex_pass(t, view, positions):
 
 
 def to_screen(t, view, v):
-    """Pixel coordinates of view coordinates v with v.z > 0."""
+    """Pixel coordinates of view coordinates v with v.z > near, and the depth attribute that is
+    affine in screen space: 1 / z in perspective, z itself in an orthographic view."""
+    if view.ortho:
+        X = (0.5 * view.width) * (1.0 + v.x * (1.0 / view.tan_x))
+        Y = (0.5 * view.height) * (1.0 - v.y * (1.0 / view.tan_y))
+        return X, Y, v.z
     inv_z = dr.rcp(v.z)
     X = (0.5 * view.width) * (1.0 + v.x * inv_z * (1.0 / view.tan_x))
     Y = (0.5 * view.height) * (1.0 - v.y * inv_z * (1.0 / view.tan_y))
@@ -260,7 +267,8 @@ def fragment_pass(t, view, s: Setup, keys, k: int, counts=None):
     def body(i):
         fi = t.Float64(i)
         inside = (E[0] + A[0] * fi > 0) & (E[1] + A[1] * fi > 0) & (E[2] + A[2] * fi > 0)
-        depth = dr.rcp(z_row + zx * t.Float(i))
+        plane = z_row + zx * t.Float(i)
+        depth = plane if view.ortho else dr.rcp(plane)
         inside &= depth > 0
         x = x0 + i
         target = base + x if k == 1 else base + (x // k) * (k * k) + x % k

@@ -13,13 +13,13 @@ from dataclasses import dataclass, field, replace
 import drjit as dr
 import numpy as np
 
-from . import backend, camera, effects as fx, geometry, lights as L, raster
+from . import backend, camera, effects as fx, geometry, lights as L, raster, shadows
 from . import shading as shade
 from .materials import phong_params
 from .scene import AreaLight, Scene, SpotLight
 
-BUFFER_NAMES = ("ambient", "diffuse", "specular", "n_dot_s", "silhouette", "object", "triangle",
-                "depth", "normal")
+BUFFER_NAMES = ("ambient", "diffuse", "specular", "n_dot_s", "shadow", "silhouette", "object",
+                "triangle", "depth", "normal")
 
 
 class Timer:
@@ -49,6 +49,7 @@ class DeviceLight:
     axis: tuple | None = None    # spot axis
     q: object = None             # area samples, Array3f, eye-relative
     n: int = 0
+    shadow: object = None        # shadows.ShadowMap, when the scene calls for shadows
 
 
 @dataclass
@@ -120,8 +121,10 @@ def _numpy3(v, H, W, k):
 class Renderer:
     """A scene uploaded to a Dr.Jit backend, ready to render frames."""
 
-    def __init__(self, scene: Scene, backend_name: str = "llvm", area_samples: int | None = None):
+    def __init__(self, scene: Scene, backend_name: str = "llvm", area_samples: int | None = None,
+                 shadow_settings=None):
         self.scene = scene
+        self.shadow_settings = shadow_settings or scene.shadows
         self.t = backend.types_for(backend_name)
         self.geometry = geometry.scene_geometry(scene)
         self.effects = fx.infer(scene)
@@ -154,6 +157,13 @@ class Renderer:
         W, H = view.width // k, view.height // k
         timer = Timer()
         t_start = time.perf_counter()
+        for light in dev.lights:
+            light.shadow = None
+        if self.effects.shadows and dev.lights:
+            with timer("shadows"):
+                maps = shadows.build_all(t, dev, s, self.geometry, self.shadow_settings)
+                for light, sm in zip(dev.lights, maps):
+                    light.shadow = sm
         vis = raster.rasterize(t, view, k, dev.positions, dev.faces, self._cull_mask(view), timer)
         with timer("shade"):
             d = shade.sample_rays(t, view, k)
@@ -200,6 +210,7 @@ def _buffers(terms, surf, vis, view, H, W, k):
     out = {name: _numpy3(term, H, W, k).mean(2).astype(np.float32)
            for name, term in zip(("ambient", "diffuse", "specular"), terms)}
     out["n_dot_s"] = np.asarray(terms[3]).reshape(H, W, kk).mean(2).astype(np.float32)
+    out["shadow"] = np.asarray(terms[4]).reshape(H, W, kk).mean(2).astype(np.float32)
     obj = np.where(valid, np.asarray(surf.obj).reshape(H, W, kk).astype(np.int32), -1)
     tri = np.where(valid, np.asarray(surf.tri).reshape(H, W, kk).astype(np.int64), -1)
     centre = (k // 2) * k + k // 2

@@ -77,6 +77,19 @@ class EffectOverrides:
 
 
 @dataclass(frozen=True)
+class ShadowSettings:
+    """``[shadows]``: the native renderer's shadow maps (phong/shadows.py).
+
+    Biases are in texels, so they scale with the map: a texel's world size at depth z is
+    2 z tan(fov / 2) / resolution (perspective) or 2 h / resolution (orthographic)."""
+    resolution: int = 1024             # texels per side of a spot / directional map or cube face
+    area_resolution: int = 256         # per area-light sample (a cube map each)
+    bias: float = 1.0                  # constant depth bias, texels
+    slope_bias: float = 2.0            # slope-scaled bias, texels x tan(theta)
+    pcf: int = 3                       # percentage-closer filter: pcf x pcf texels, odd
+
+
+@dataclass(frozen=True)
 class Material:
     """A material as the scene file states it; :mod:`phong.materials` maps it to Phong terms."""
     name: str
@@ -184,6 +197,7 @@ class Scene:
     render: RenderSettings = field(default_factory=RenderSettings)
     reference: ReferenceSettings = field(default_factory=ReferenceSettings)
     effects: EffectOverrides = field(default_factory=EffectOverrides)
+    shadows: ShadowSettings = field(default_factory=ShadowSettings)
     description: str = ""
     path: Path | None = None
 
@@ -394,6 +408,21 @@ def _reference(r: _Reader | None) -> ReferenceSettings:
     return s
 
 
+def _shadows(r: _Reader | None) -> ShadowSettings:
+    if r is None:
+        return ShadowSettings()
+    d = ShadowSettings()
+    s = ShadowSettings(resolution=r.integer("resolution", d.resolution, lo=8, hi=8192),
+                       area_resolution=r.integer("area_resolution", d.area_resolution, lo=8, hi=4096),
+                       bias=r.number("bias", d.bias, lo=0.0, hi=1e6),
+                       slope_bias=r.number("slope_bias", d.slope_bias, lo=0.0, hi=1e6),
+                       pcf=r.integer("pcf", d.pcf, lo=1, hi=15))
+    if s.pcf % 2 == 0:
+        r.fail("pcf", f"expected an odd number of texels (1, 3, 5, ...), got {s.pcf}")
+    r.done()
+    return s
+
+
 def _effects(r: _Reader | None) -> EffectOverrides:
     if r is None:
         return EffectOverrides()
@@ -555,6 +584,7 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     render = _render(r.sub("render"))
     reference = _reference(r.sub("reference"))
     effects = _effects(r.sub("effects"))
+    shadows = _shadows(r.sub("shadows"))
     materials: dict[str, Material] = {}
     for mr in r.tables("material"):
         m = _material(mr)
@@ -573,7 +603,7 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     r.done()
     return Scene(name=name, description=description, camera=camera, materials=tuple(materials.values()),
                  objects=objects, lights=lights, ambient=ambient, render=render, reference=reference,
-                 effects=effects, path=Path(file) if file else None)
+                 effects=effects, shadows=shadows, path=Path(file) if file else None)
 
 
 def load_scene(path: str | Path) -> Scene:

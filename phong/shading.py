@@ -20,6 +20,7 @@ import drjit as dr
 
 from . import lights as L
 from . import reflection as R
+from . import shadows
 from .scene import AreaLight, DirectionalLight, PointLight, SpotLight
 
 
@@ -82,52 +83,65 @@ def material(t, dev, obj, active):
 
 
 def evaluate(t, dev, p, n, ng, b, obj, model: str, active):
-    """(ambient, diffuse, specular, max n.s) of the model at points p with shading normal n."""
+    """(ambient, diffuse, specular, max n.s, shadowed share) of the model at points p with
+    shading normal n; the last is the share of the direct irradiance E max(0, n.s) (averaged
+    over the channels) that shadow maps blocked."""
     ka, kd, ks, alpha = material(t, dev, obj, active)
     fx = dev.effects
     zero = t.Array3f(0.0)
     facing = active & (dr.dot(n, b) > 0.0)
     amb = R.ambient(ka, t.Array3f(*dev.ambient)) if fx.ambient else zero
-    dif, spec, nds_max = t.Array3f(0.0), t.Array3f(0.0), t.Float(0.0)
+    acc = (t.Array3f(0.0), t.Array3f(0.0), t.Float(0.0), t.Float(0.0), t.Float(0.0))
 
-    def add(s, E, dif, spec, nds_max):
+    def add(s, E, vis, acc):
+        dif, spec, nds_max, w_all, w_lit = acc
         nds = dr.dot(n, s)
         lit = (nds > 0.0) & (dr.dot(ng, s) > 0.0)
         nds = dr.select(lit, nds, 0.0)
+        w = dr.mean(E) * nds
+        if vis is not None:
+            E = E * vis
+            w_all, w_lit = w_all + w, w_lit + w * vis
         dif = dif + R.diffuse(kd, E, nds, model)
         if fx.specular:
             spec = spec + R.specular(ks, alpha, E, n, s, b, nds, model)
-        return dif, spec, dr.maximum(nds_max, nds)
+        return dif, spec, dr.maximum(nds_max, nds), w_all, w_lit
 
     for light in dev.lights:
-        h = light.host
+        h, sm = light.host, light.shadow
+        if isinstance(h, AreaLight):
+            acc = _area(t, light, p, ng, model, add, acc)
+            continue
         if isinstance(h, PointLight):
             s, E, _ = L.point(t, h, light.x, p, model)
         elif isinstance(h, SpotLight):
             s, E, _ = L.spot(t, h, light.x, light.axis, p, model)
-        elif isinstance(h, DirectionalLight):
+        else:
             s, E, _ = L.directional(t, h, p, model)
-        elif isinstance(h, AreaLight):
-            dif, spec, nds_max = _area(t, light, p, model, add, dif, spec, nds_max)
-            continue
-        dif, spec, nds_max = add(s, E, dif, spec, nds_max)
+        vis = None
+        if sm is not None:
+            origin = t.Array3f(*map(float, light.x)) if light.x is not None else None
+            vis = shadows.visibility(t, sm, p, origin, ng, s)
+        acc = add(s, E, vis, acc)
+    dif, spec, nds_max, w_all, w_lit = acc
+    blocked = dr.select(w_all > 0.0, 1.0 - w_lit / dr.select(w_all > 0.0, w_all, 1.0), 0.0)
     amb, dif, spec = (dr.select(facing, x, zero) for x in (amb, dif, spec))
-    return amb, dif, spec, dr.select(facing, nds_max, 0.0)
+    return amb, dif, spec, dr.select(facing, nds_max, 0.0), dr.select(facing, blocked, 0.0)
 
 
-def _area(t, light, p, model, add, dif, spec, nds_max):
+def _area(t, light, p, ng, model, add, acc):
     """Sum over the N samples of an area light, as a symbolic loop (one kernel for any N)."""
-    N = light.n
+    N, sm = light.n, light.shadow
 
-    def body(j, dif, spec, nds_max):
+    def body(j, *acc):
         q = dr.gather(t.Array3f, light.q, j)
         s, E, _ = L.area_sample(t, light.host, q, N, p, model)
-        dif, spec, nds_max = add(s, E, dif, spec, nds_max)
-        return j + 1, dif, spec, nds_max
+        vis = shadows.visibility(t, sm, p, q, ng, s, sample=j) if sm is not None else None
+        return (j + 1,) + add(s, E, vis, acc)
 
     j = dr.zeros(t.UInt32, dr.width(p))
-    _, dif, spec, nds_max = dr.while_loop((j, dif, spec, nds_max), lambda j, *_: j < N, body)
-    return dif, spec, nds_max
+    out = dr.while_loop((j,) + tuple(acc), lambda j, *_: j < N, body)
+    return out[1:]
 
 
 def phong(t, dev, surf: Surface, model):
@@ -146,8 +160,9 @@ def gouraud(t, dev, surf: Surface, vertex_terms):
     for term in vertex_terms[:3]:
         c = [dr.gather(t.Array3f, term, i, surf.valid) for i in surf.idx]
         out.append(c[0] * surf.lam[0] + c[1] * surf.lam[1] + c[2] * surf.lam[2])
-    nds = [dr.gather(t.Float, vertex_terms[3], i, surf.valid) for i in surf.idx]
-    out.append(nds[0] * surf.lam[0] + nds[1] * surf.lam[1] + nds[2] * surf.lam[2])
+    for term in vertex_terms[3:]:
+        v = [dr.gather(t.Float, term, i, surf.valid) for i in surf.idx]
+        out.append(v[0] * surf.lam[0] + v[1] * surf.lam[1] + v[2] * surf.lam[2])
     return tuple(out)
 
 
@@ -162,5 +177,5 @@ def flat_triangles(t, dev, model):
 
 def flat(t, dev, surf: Surface, tri_terms):
     out = [dr.gather(t.Array3f, term, surf.tri, surf.valid) for term in tri_terms[:3]]
-    out.append(dr.gather(t.Float, tri_terms[3], surf.tri, surf.valid))
+    out += [dr.gather(t.Float, term, surf.tri, surf.valid) for term in tri_terms[3:]]
     return tuple(out)

@@ -311,6 +311,8 @@ def test_buffers_split_the_image_into_its_terms():
 def test_backfaces_reflect_nothing_but_occlude():
     """A plane seen from behind is black, and it hides the lit plane behind it."""
     text = PLANE + """
+[effects]
+shadows = false
 [[object]]
 shape = "plane"
 center = [0, 0, 1]

@@ -1,0 +1,195 @@
+"""Shadow maps: each light's view of the scene's depth, rasterized with the renderer's own passes.
+
+| light       | map                                                                |
+|-------------|--------------------------------------------------------------------|
+| spot        | one perspective map over the cone (cutoff <= 60 degrees; else a cube) |
+| directional | one orthographic map fitted to the scene's bounding sphere          |
+| point       | a cube map: six 90-degree perspective faces                         |
+| area        | a cube map per sample point, so soft shadows emerge as N grows      |
+
+A point p at depth z_p in a map face is lit by the light when
+
+    z_p - texel(z_p) (bias + slope_bias tan(theta)) <= z_map
+
+for the texels of a pcf x pcf neighbourhood (percentage-closer filtering: the visibility is the
+share of texels that pass), with z_map the nearest occluder's depth stored at a texel,
+texel(z) = 2 z tan(fov / 2) / resolution the world size of a texel (2 h / resolution for an
+orthographic map), and theta the angle between the surface normal and s. With no bias a surface
+shadows itself between texel centres ("acne"); with too much, shadows detach from their
+occluders ("peter-panning"): both are measured by the tests.
+
+Cube faces are widened a little beyond 90 degrees so a filter footprint never leaves its face.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import drjit as dr
+import numpy as np
+
+from . import camera, geometry, lights as L, raster
+from .scene import AreaLight, DirectionalLight, ShadowSettings, SpotLight
+
+SPOT_SINGLE_MAX = 60.0      # degrees: wider cones get a cube map
+EMPTY_DEPTH = 3.0e38
+
+
+def look(forward, up_hint) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(right, up, forward) as camera.frame builds them."""
+    f = np.asarray(forward, dtype=np.float64)
+    f = f / np.linalg.norm(f)
+    left = np.cross(up_hint, f)
+    if np.linalg.norm(left) < 1e-6:
+        left = np.cross(geometry.frame(f)[1], f)
+    left /= np.linalg.norm(left)
+    return -left, np.cross(f, left), f
+
+
+CUBE = [look(f, u) for f, u in (((1, 0, 0), (0, 1, 0)), ((-1, 0, 0), (0, 1, 0)),
+                                ((0, 1, 0), (0, 0, 1)), ((0, -1, 0), (0, 0, 1)),
+                                ((0, 0, 1), (0, 1, 0)), ((0, 0, -1), (0, 1, 0)))]
+
+
+@dataclass
+class ShadowMap:
+    """The depth maps of one light: ``faces`` views (one, or six for a cube) per sample point."""
+    kind: str                  # "single" | "cube"
+    faces: list                # camera.View per face (the first sample's origin for area lights)
+    res: int
+    tan: float                 # perspective: tan of the half angle; ortho: half extent
+    ortho: bool
+    depth: object              # Float: samples x faces x res x res view depths (EMPTY_DEPTH: nothing)
+    settings: ShadowSettings
+    samples: int = 1
+
+
+def _face_views(frames, origin, res, tan, near, ortho=False):
+    return [camera.View(np.zeros(3), r, u, f, tan, tan, res, res, near, tuple(map(float, origin)), ortho)
+            for r, u, f in frames]
+
+
+def _depth(t, views, positions, faces) -> object:
+    """Rasterize each view; concatenate their depths (Float, EMPTY_DEPTH where nothing)."""
+    out = []
+    for v in views:
+        vis = raster.rasterize(t, v, 1, positions, faces)
+        bits = t.UInt32(vis.keys >> 32)
+        out.append(dr.select(vis.keys == raster.EMPTY, EMPTY_DEPTH, dr.reinterpret_array(t.Float, bits)))
+    d = dr.concat(out) if len(out) > 1 else out[0]
+    dr.eval(d)
+    return d
+
+
+def build(t, light, x_rel, scene_points, positions, faces, settings: ShadowSettings, area_q=None) -> ShadowMap:
+    """The shadow map(s) of one light; ``scene_points`` (eye-relative, numpy) bound the scene."""
+    lo, hi = scene_points.min(0), scene_points.max(0)
+    centre, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo) / 2), 1e-9)
+    near = 1e-5 * radius
+    R = settings.resolution
+    if isinstance(light, DirectionalLight):
+        d = np.asarray(light.direction, dtype=np.float64)
+        _, b, _ = geometry.frame(d)
+        frames = [look(d, b)]
+        origin = centre - d * radius * 1.05
+        half = radius * 1.02
+        views = _face_views(frames, origin, R, half, near, ortho=True)
+        return ShadowMap("single", views, R, half, True, _depth(t, views, positions, faces), settings)
+    widen = 1.0 + 2.0 * (settings.pcf + 1) / R
+    if isinstance(light, SpotLight) and light.cutoff <= SPOT_SINGLE_MAX:
+        axis = np.subtract(light.target, light.position)
+        _, b, _ = geometry.frame(axis / np.linalg.norm(axis))
+        tan = math.tan(math.radians(light.cutoff)) * widen
+        views = _face_views([look(axis, b)], x_rel, R, tan, near)
+        return ShadowMap("single", views, R, tan, False, _depth(t, views, positions, faces), settings)
+    if isinstance(light, AreaLight):
+        R = settings.area_resolution
+        widen = 1.0 + 2.0 * (settings.pcf + 1) / R
+        views_all = []
+        for q in area_q:
+            views_all += _face_views(CUBE, q, R, widen, near)
+        return ShadowMap("cube", views_all[:6], R, widen, False, _depth(t, views_all, positions, faces), settings,
+                         samples=len(area_q))
+    views = _face_views(CUBE, x_rel, R, widen, near)
+    return ShadowMap("cube", views, R, widen, False, _depth(t, views, positions, faces), settings)
+
+
+def _vec(t, v):
+    return t.Array3f(*map(float, v))
+
+
+def _cube_face(t, v):
+    """Face index 0..5 (+x, -x, +y, -y, +z, -z) by the major axis of v."""
+    ax, ay, az = dr.abs(v.x), dr.abs(v.y), dr.abs(v.z)
+    fx = dr.select(v.x >= 0, 0, 1)
+    fy = dr.select(v.y >= 0, 2, 3)
+    fz = dr.select(v.z >= 0, 4, 5)
+    return t.UInt32(dr.select((ax >= ay) & (ax >= az), fx, dr.select(ay >= az, fy, fz)))
+
+
+def visibility(t, sm: ShadowMap, p, origin, ng, s, sample=None):
+    """The share of the light reaching points p (pcf filtered), 1 where the map says lit.
+
+    ``origin`` is the light's (or the area sample's) eye-relative position, None for a
+    directional light; ``sample`` the area-light sample index."""
+    cfg, R = sm.settings, sm.res
+    if sm.kind == "cube":
+        v = p - origin
+        face = _cube_face(t, v)
+        right, up, fwd = (_select_face(t, face, c) for c in range(3))
+        x, y, z = dr.dot(v, right), dr.dot(v, up), dr.dot(v, fwd)
+        base = face * (R * R)
+        if sample is not None:
+            base = base + sample * (6 * R * R)
+    else:
+        f = sm.faces[0]
+        o = _vec(t, f.origin)
+        v = p - o
+        x, y, z = dr.dot(v, _vec(t, f.right)), dr.dot(v, _vec(t, f.up)), dr.dot(v, _vec(t, f.forward))
+        base = t.UInt32(0)
+    if sm.ortho:
+        X = (0.5 * R) * (1.0 + x * (1.0 / sm.tan))
+        Y = (0.5 * R) * (1.0 - y * (1.0 / sm.tan))
+        texel = 2.0 * sm.tan / R
+    else:
+        inv_z = dr.rcp(dr.maximum(z, 1e-30))
+        X = (0.5 * R) * (1.0 + x * inv_z * (1.0 / sm.tan))
+        Y = (0.5 * R) * (1.0 - y * inv_z * (1.0 / sm.tan))
+        texel = 2.0 * z * sm.tan / R
+    cos = dr.clip(dr.dot(ng, s), 1e-3, 1.0)
+    tan_theta = dr.minimum(dr.safe_sqrt(1.0 - cos * cos) / cos, 10.0)
+    zb = z - texel * (cfg.bias + cfg.slope_bias * tan_theta)
+    i0, j0 = t.Int32(dr.floor(X)), t.Int32(dr.floor(Y))
+    h = cfg.pcf // 2
+    lit = t.Float(0.0)
+    for dj in range(-h, h + 1):
+        for di in range(-h, h + 1):
+            i = t.UInt32(dr.clip(i0 + di, 0, R - 1))
+            j = t.UInt32(dr.clip(j0 + dj, 0, R - 1))
+            zm = dr.gather(t.Float, sm.depth, base + j * R + i)
+            lit += dr.select(zb <= zm, 1.0, 0.0)
+    inside = (X >= 0) & (X < R) & (Y >= 0) & (Y < R) & (z > 0)
+    return dr.select(inside, lit * (1.0 / (cfg.pcf * cfg.pcf)), 1.0)
+
+
+def _select_face(t, face, c):
+    """The face's right (c = 0), up (1) or forward (2) vector, by a select chain."""
+    out = _vec(t, CUBE[5][c])
+    for f in range(4, -1, -1):
+        out = dr.select(face == f, _vec(t, CUBE[f][c]), out)
+    return out
+
+
+def build_all(t, dev, scene, geo, settings: ShadowSettings) -> list:
+    """A ShadowMap per light of the scene (None for none), for DeviceScene.lights' order."""
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    pts = geo.positions - eye
+    maps = []
+    for dl in dev.lights:
+        h = dl.host
+        q = None
+        if isinstance(h, AreaLight):
+            q = L.area_samples(h, eye, dl.n)
+        x = np.asarray(dl.x) if dl.x is not None else None
+        maps.append(build(t, h, x, pts, dev.positions, dev.faces, settings, q))
+    return maps

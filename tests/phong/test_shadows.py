@@ -1,0 +1,263 @@
+"""Shadow maps against exact visibility (a float64 ray-sphere test), acne, peter-panning, and
+the effects a scene calls for."""
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+
+import drjit as dr
+import numpy as np
+import pytest
+from scipy import ndimage
+
+import phong
+from phong.scene import ShadowSettings
+from tests import numpy_model
+
+CENTRE, RADIUS = np.array([0.0, 0.8, 0.0]), 0.6
+
+SCENE = """
+[camera]
+eye = [0, 3.5, 4.5]
+target = [0, 0.3, 0]
+fov = 40
+width = 96
+height = 72
+[shadows]
+resolution = 1024
+[[material]]
+name = "m"
+bsdf = "diffuse"
+diffuse = 0.7
+[[object]]
+shape = "sphere"
+center = [0, 0.8, 0]
+radius = 0.6
+subdivisions = 5
+normals = "analytic"
+material = "m"
+[[object]]
+shape = "plane"
+size = [10, 10]
+material = "m"
+[[light]]
+{light}
+"""
+
+LIGHTS = {
+    "point": 'type = "point"\nposition = [1.2, 3, 0.8]\nintensity = 15',
+    "spot": 'type = "spot"\nposition = [1.2, 3, 0.8]\ntarget = [0, 0, 0]\ncutoff = 40\nintensity = 15',
+    "directional": 'type = "directional"\ndirection = [-0.5, -1, -0.3]\nirradiance = 2',
+    "area": 'type = "area"\ncenter = [1.2, 3, 0.8]\nnormal = [-0.4, -1, -0.3]\nsize = [0.6, 0.6]\n'
+            'radiance = 20\nsamples = 9',
+}
+
+
+def scene_of(light: str, **shadow):
+    s = phong.parse_scene(tomllib.loads(SCENE.format(light=LIGHTS[light])), "shadow-test.toml")
+    return dataclasses.replace(s, shadows=dataclasses.replace(s.shadows, **shadow)) if shadow else s
+
+
+def floor_points(scene):
+    """Where each pixel's ray meets the floor y = 0 (NaN where it does not)."""
+    d = numpy_model.pixel_rays(scene)
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    t = -eye[1] / np.where(d[..., 1] < 0, d[..., 1], np.nan)
+    return eye + t[..., None] * d
+
+
+def sphere_blocks(p, q, centre=CENTRE):
+    """Does the segment p -> q (broadcast) pass through the exact sphere?"""
+    d = q - p
+    length = np.linalg.norm(d, axis=-1, keepdims=True)
+    d = d / length
+    oc = p - centre
+    b = np.sum(oc * d, -1)
+    c = np.sum(oc * oc, -1) - RADIUS ** 2
+    disc = b * b - c
+    t = -b - np.sqrt(np.maximum(disc, 0))
+    return (disc > 0) & (t > 0) & (t < length[..., 0])
+
+
+def exact_shadow(scene, p):
+    """Share of the light blocked at floor points p, by exact ray-sphere tests."""
+    light = scene.lights[0]
+    centre = np.asarray(scene.objects[0].center)
+    if light.type == "directional":
+        return sphere_blocks(p, p - 100 * np.asarray(light.direction), centre).astype(float)
+    if light.type == "area":
+        eye = np.asarray(scene.camera.eye)
+        q = phong.lights.area_samples(light, eye) + eye
+        return np.mean([sphere_blocks(p, qj, centre) for qj in q], axis=0)
+    return sphere_blocks(p, np.asarray(light.position), centre).astype(float)
+
+
+def floor_mask(scene, f):
+    return f.buffers["object"] == 1
+
+
+@pytest.mark.parametrize("light", ["point", "spot", "directional", "area"])
+def test_shadow_boundary_within_two_pixels_of_exact_visibility(light):
+    s = scene_of(light)
+    f = phong.render(s, buffers=True)
+    floor = floor_mask(s, f) & ~f.buffers["silhouette"]
+    exact = exact_shadow(s, floor_points(s)) > 0.5
+    native = f.buffers["shadow"] > 0.5
+    assert exact[floor].sum() > 100          # the sphere's shadow is on screen
+    wrong = floor & (exact != native)
+    # every misclassified pixel lies within 2 pixels of the exact shadow's boundary
+    boundary = exact ^ ndimage.binary_erosion(exact)
+    near = ndimage.binary_dilation(boundary | (ndimage.binary_dilation(exact) ^ exact), iterations=2)
+    assert not (wrong & ~near).any(), np.argwhere(wrong & ~near)[:5]
+    # and the shadowed floor is dark: no direct light where the exact test says blocked
+    if light != "area":
+        inner = ndimage.binary_erosion(exact, iterations=3) & floor
+        assert inner.sum() > 30 and f.image[inner].max() < 1e-6
+
+
+def lit_floor(s, f):
+    floor = floor_mask(s, f) & ~f.buffers["silhouette"]
+    exact = exact_shadow(s, floor_points(s))
+    far = ~ndimage.binary_dilation(exact > 0, iterations=3)
+    return floor & far & (f.buffers["n_dot_s"] > 0.2)
+
+
+def test_no_bias_shows_acne_default_bias_does_not():
+    acne = scene_of("directional", bias=0.0, slope_bias=0.0, pcf=1)
+    fa = phong.render(acne, buffers=True)
+    lit = lit_floor(acne, fa)
+    acne_share = (fa.buffers["shadow"][lit] > 0).mean()
+    fd = phong.render(scene_of("directional"), buffers=True)
+    clean_share = (fd.buffers["shadow"][lit_floor(scene_of("directional"), fd)] > 0).mean()
+    assert lit.sum() > 1000
+    assert acne_share > 0.05, acne_share       # self-shadowing speckles the lit floor
+    assert clean_share < 0.002, clean_share
+
+
+def contact_gap(scene, f):
+    """Share of the exact umbra (inner part of the exact shadow) that the shadow map lets light
+    into; and the distance from the sphere's contact point to the nearest native shadow."""
+    p = floor_points(scene)
+    exact = exact_shadow(scene, p) > 0.5
+    floor = floor_mask(scene, f)
+    umbra = ndimage.binary_erosion(exact, iterations=2) & floor
+    leaked = umbra & (f.buffers["shadow"] < 0.5)
+    shadowed = floor & (f.buffers["shadow"] > 0.5)
+    centre = scene.objects[0].center
+    contact = np.array([centre[0], 0.0, centre[2]])
+    dist = np.linalg.norm(p[shadowed] - contact, axis=-1).min() if shadowed.any() else np.inf
+    return leaked.sum() / umbra.sum(), dist
+
+
+def test_too_much_bias_detaches_the_shadow_and_the_gap_is_measured():
+    """The sphere rests on the floor (touching at the contact point): a large bias shifts the
+    shadow test past the occluder near the contact, and light leaks under the sphere."""
+    text = SCENE.replace("center = [0, 0.8, 0]", "center = [0, 0.6, 0]")
+    base = phong.parse_scene(tomllib.loads(text.format(light=LIGHTS["point"])), "contact.toml")
+    leak_ok, gap_ok = contact_gap(base, phong.render(base, buffers=True))
+    big = dataclasses.replace(base, shadows=ShadowSettings(resolution=1024, bias=400.0, slope_bias=0.0))
+    leak_big, gap_big = contact_gap(big, phong.render(big, buffers=True))
+    assert leak_ok < 0.02, leak_ok
+    assert leak_big > 0.2, leak_big
+    assert gap_big > gap_ok + 0.1, (gap_ok, gap_big)
+
+
+def test_pcf_softens_the_boundary():
+    hard = phong.render(scene_of("point", pcf=1, resolution=256), buffers=True).buffers["shadow"]
+    soft = phong.render(scene_of("point", pcf=5, resolution=256), buffers=True).buffers["shadow"]
+    partial = lambda b: ((b > 0.05) & (b < 0.95)).sum()  # noqa: E731
+    assert partial(soft) > 2 * max(partial(hard), 1)
+
+
+def with_samples(scene, n):
+    return dataclasses.replace(scene, lights=(dataclasses.replace(scene.lights[0], samples=n),))
+
+
+def test_soft_shadows_emerge_as_area_samples_grow():
+    one = phong.render(with_samples(scene_of("area", pcf=1), 1), buffers=True)
+    many = phong.render(with_samples(scene_of("area", pcf=1), 16), buffers=True)
+    distinct = lambda b: len(np.unique(np.round(b[b > 0], 3)))  # noqa: E731
+    assert distinct(one.buffers["shadow"]) == 1     # one sample point: a hard shadow, 0 or 1
+    assert distinct(many.buffers["shadow"]) >= 10   # sixteen: a penumbra of many levels
+
+
+# ------------------------------------------------------------------ effects
+
+SINGLE = """
+[camera]
+eye = [0, 0, 4]
+target = [0, 0, 0]
+fov = 35
+width = 48
+height = 48
+[[material]]
+name = "m"
+bsdf = "{bsdf}"
+diffuse = 0.6
+{spec}
+[[object]]
+shape = "sphere"
+radius = 1
+subdivisions = 4
+material = "m"
+[[light]]
+type = "point"
+position = [2, 2, 3]
+intensity = 10
+{effects}
+"""
+
+
+def single(bsdf="diffuse", spec="", effects=""):
+    return phong.parse_scene(tomllib.loads(SINGLE.format(bsdf=bsdf, spec=spec, effects=effects)), "single.toml")
+
+
+def kernels_of(scene, **kw):
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history_clear()
+    frame = phong.render(scene, frame=True, **kw)
+    history = dr.kernel_history()
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    return frame, history
+
+
+def test_a_single_convex_sphere_runs_no_shadow_pass():
+    s = single()
+    assert not phong.effects.infer(s).shadows
+    f_off, k_off = kernels_of(s)
+    f_on, k_on = kernels_of(single(effects="[effects]\nshadows = true"))
+    assert "shadows" not in f_off.timings and "shadows" in f_on.timings
+    # six cube faces rasterized: each launches its own setup and span kernels
+    assert len(k_on) >= len(k_off) + 12, (len(k_off), len(k_on))
+    # a convex object cannot shadow itself: the same image where the light reaches (away from the
+    # terminator, where the slope bias decides)
+    lit = phong.render(s, buffers=True).buffers["n_dot_s"] > 0.15
+    np.testing.assert_allclose(f_on.image[lit], f_off.image[lit], rtol=1e-6, atol=1e-7)
+
+
+def _shade_kernel_ir(history):
+    jit = [k for k in history if str(k["type"]).endswith("JIT") and "ir" in k]
+    return max(jit, key=lambda k: k.get("operation_count", 0))
+
+
+def test_a_diffuse_only_scene_traces_no_specular_code():
+    s = single()
+    assert not phong.effects.infer(s).specular
+    f_off, k_off = kernels_of(s)
+    forced = single(effects="[effects]\nspecular = true")
+    f_on, k_on = kernels_of(forced)
+    ops_off = _shade_kernel_ir(k_off)["operation_count"]
+    ops_on = _shade_kernel_ir(k_on)["operation_count"]
+    assert ops_on > ops_off + 20, (ops_off, ops_on)   # the mirror vector, the lobe's pow, ...
+    np.testing.assert_array_equal(f_on.image, f_off.image)  # ks = 0: the term adds exactly nothing
+
+
+def test_ambient_and_area_code_only_when_called_for():
+    plain = single()
+    assert not phong.effects.infer(plain).ambient and not phong.effects.infer(plain).area
+    f, hist = kernels_of(plain)
+    ops = _shade_kernel_ir(hist)["operation_count"]
+    with_ambient = single(effects="[ambient]\nradiance = 0.2")
+    f2, hist2 = kernels_of(with_ambient)
+    assert _shade_kernel_ir(hist2)["operation_count"] > ops
+    assert f2.image.max() > f.image.max()
