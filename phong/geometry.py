@@ -233,6 +233,9 @@ def _primitive(obj: Object):
 def load_mesh_file(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray]:
     try:
         m = trimesh.load(str(path), force="mesh", process=True)
+    except ImportError:
+        # trimesh reaches for optional text-encoding packages when a file is not a mesh it knows
+        raise SceneError(file_for_errors, key, f"cannot read mesh {path}: not a mesh file trimesh can parse") from None
     except Exception as e:  # noqa: BLE001 - trimesh raises many types for unreadable files
         raise SceneError(file_for_errors, key, f"cannot read mesh {path}: {e}") from None
     if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:

@@ -31,6 +31,13 @@ max_depth = 4
 shadows = false
 indirect = true
 
+[shadows]
+resolution = 512
+area_resolution = 64
+bias = 0.5
+slope_bias = 1.5
+pcf = 5
+
 [[material]]
 name = "red-plastic"
 bsdf = "phong"

@@ -12,7 +12,9 @@ from PIL import Image
 import phong
 from phong.cli import main
 
-PHONG = str(Path(sys.executable).with_name("phong"))
+# The console script next to the interpreter (.venv/bin/phong), else the module it runs.
+_SCRIPT = Path(sys.executable).with_name("phong")
+PHONG = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "phong.cli"]
 TIMINGS = re.compile(r" in \d+\.\d ms \((\w+ \d+\.\d ms, )*\w+ \d+\.\d ms\)$")
 
 
@@ -101,7 +103,7 @@ def test_bad_scene_in_process(case, tiny_scene_text, scene_dir, tmp_path, capsys
 @pytest.mark.parametrize("case", ["nan", "garbage-mesh", "not-utf8"])
 def test_bad_scene_subprocess(case, tiny_scene_text, scene_dir, tmp_path):
     path, key, fragment = _bad_scene(case, tiny_scene_text, scene_dir)
-    p = subprocess.run([PHONG, "render", str(path), "-o", str(tmp_path / "out" / "img.exr")],
+    p = subprocess.run([*PHONG, "render", str(path), "-o", str(tmp_path / "out" / "img.exr")],
                        capture_output=True, text=True, timeout=60)
     assert_refused(p.returncode, p.stderr, path, key, fragment)
     assert p.stdout == "" and files_under(tmp_path / "out") == []
@@ -133,7 +135,9 @@ def tiny(write_scene, tiny_scene_text):
     (["--width", "20000"], "--width: expected at most 16384, got 20000"),
     (["--supersample", "17"], "--supersample: expected at most 16, got 17"),
     (["--backend", "metal"], "argument --backend: invalid choice: 'metal'"),
-    (["--exposure", "nan"], "argument --exposure: expected a finite number, got 'nan'"),
+    (["--exposure", "nan"], "argument --exposure: expected a finite number of stops in [-100, 100], got 'nan'"),
+    (["--exposure", "2000"], "argument --exposure: expected a finite number of stops"),     # 2^EV overflows
+    (["--exposure", "bright"], "argument --exposure: expected a number, got 'bright'"),
     (["-o", "@/img.jpg"], "@/img.jpg: unknown image type '.jpg'; expected OUT.exr, OUT.png or a folder"),
     (["-o", "@/img.tiff"], "unknown image type '.tiff'"),
 ])
@@ -172,6 +176,15 @@ def test_no_subcommand_and_no_scene(capsys):
     assert_refused(rc, err, "the following arguments are required: SCENE")
 
 
+def test_output_that_is_a_folder(tiny, tmp_path, capsys):
+    """The rename onto a folder fails: exit 2, and the temporary file is removed."""
+    (tmp_path / "out" / "img.png").mkdir(parents=True)
+    rc, out, err = run_main(["render", tiny, "-o", tmp_path / "out" / "img.png", "--width", "8", "--height", "8"],
+                            capsys)
+    assert_refused(rc, err, f"{tmp_path / 'out' / 'img.png'}: cannot write")
+    assert files_under(tmp_path / "out") == ["img.png"]
+
+
 def test_unwritable_output(tiny, tmp_path, capsys):
     blocker = tmp_path / "out" / "file.txt"
     blocker.parent.mkdir()
@@ -185,7 +198,7 @@ def test_unwritable_output(tiny, tmp_path, capsys):
 
 def test_render_png_subprocess(tiny, tmp_path):
     out = tmp_path / "out" / "img.png"
-    p = subprocess.run([PHONG, "render", str(tiny), "-o", str(out), "--width", "24", "--height", "16"],
+    p = subprocess.run([*PHONG, "render", str(tiny), "-o", str(out), "--width", "24", "--height", "16"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stderr == ""

@@ -9,7 +9,7 @@ import pytest
 import phong
 from phong import geometry
 from phong.scene import (AreaLight, Camera, DirectionalLight, EffectOverrides, Material, PointLight,
-                         ReferenceSettings, RenderSettings, SpotLight, Transform, parse_scene)
+                         ReferenceSettings, RenderSettings, ShadowSettings, SpotLight, Transform, parse_scene)
 
 S2 = math.sqrt(0.5)
 
@@ -32,6 +32,7 @@ def test_top_level_camera_and_settings(full):
     assert full.render == RenderSettings(shading="gouraud", model="classic", supersample=2)
     assert full.reference == ReferenceSettings(spp=64, integrator="path", max_depth=4)
     assert full.effects == EffectOverrides(shadows=False, indirect=True, specular=None, ambient=None)
+    assert full.shadows == ShadowSettings(resolution=512, area_resolution=64, bias=0.5, slope_bias=1.5, pcf=5)
     assert full.ambient.radiance == (0.1, 0.1, 0.1)
     assert full.path.name == "full.toml"
 
@@ -102,7 +103,7 @@ def test_defaults(write_scene):
     assert s.camera == Camera((0.0, 0.0, 4.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 40.0, 256, 256)
     assert s.render == RenderSettings("phong", "physical", 1)
     assert s.reference == ReferenceSettings(1024, "auto", 8)
-    assert s.effects == EffectOverrides()
+    assert s.effects == EffectOverrides() and s.shadows == ShadowSettings()
     assert s.materials == (Material("m", "phong", diffuse=(0.5,) * 3, specular=(0.0,) * 3, exponent=1.0,
                                     ambient=None),)
     o = s.objects[0]
@@ -185,6 +186,7 @@ ERRORS = [
     ([(("render", "samples"), 4)], "render.samples", "unknown key"),
     ([(("reference", "seed"), 4)], "reference.seed", "unknown key"),
     ([(("effects", "shadow"), True)], "effects.shadow", "unknown key"),
+    ([(("shadows", "size"), 256)], "shadows.size", "unknown key"),
     ([(("material", 1, "specular"), 0.5)], "material[1].specular", "unknown key"),     # diffuse has none
     ([(("object", 5, "center"), [0, 0, 0])], "object[5].center", "unknown key"),       # mesh has none
     ([(("object", 1, "transform", "shear"), 1)], "object[1].transform.shear", "unknown key"),
@@ -215,6 +217,9 @@ ERRORS = [
     ([(("reference", "integrator"), "bdpt")], "reference.integrator", 'one of "auto", "direct", "path"'),
     ([(("reference", "spp"), 0)], "reference.spp", "got 0"),
     ([(("effects", "shadows"), "yes")], "effects.shadows", "expected true or false, got string 'yes'"),
+    ([(("shadows", "pcf"), 4)], "shadows.pcf", "expected an odd number"),
+    ([(("shadows", "resolution"), 4)], "shadows.resolution", "got 4"),
+    ([(("shadows", "bias"), -1)], "shadows.bias", ">= 0"),
     ([(("light", 0, "type"), "laser")], "light[0].type", "got 'laser'"),
     ([(("light",), {"type": "point"})], "light", "expected an array of tables ([[light]])"),
     ([(("object", 1, "transform"), "identity")], "object[1].transform", "expected a table"),

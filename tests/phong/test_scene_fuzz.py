@@ -19,7 +19,12 @@ import phong
 from phong import scene as S
 from phong.cli import main
 
-FAST = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+def examples(n):
+    """Hypothesis settings for n examples; no deadline (the first call imports and compiles)."""
+    return settings(max_examples=n, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
 DATES = [datetime.datetime(1979, 5, 27, 7, 32, tzinfo=datetime.timezone.utc), datetime.date(1979, 5, 27),
          datetime.time(7, 32, 0)]
 
@@ -146,25 +151,23 @@ def _walk(obj):
 
 # --------------------------------------------------------------------------- garbage
 
-SCALARS = st.one_of(
-    st.booleans(), st.integers(), st.floats(),
-    st.sampled_from([0, -1, 1, 2 ** 63 - 1, -2 ** 63, 10 ** 400, -10 ** 400, 1e308, -1e308, 5e-324, -0.0,
-                     math.nan, math.inf, -math.inf]),
-    st.text(max_size=12),
-    st.sampled_from(["", "phong", "diffuse", "sphere", "mesh", "plane", "point", "spot", "area", "disk", "Au",
-                     "red-plastic", "meshes/tetra.obj", "meshes", "\u00e9\u4e2d\U0001f600", "a\nb"]),
-    st.sampled_from(DATES),
-)
+EXTREMES = st.sampled_from([0, -1, 1, 2 ** 63 - 1, -2 ** 63, 10 ** 400, -10 ** 400, 1e308, -1e308, 5e-324, -0.0,
+                            math.nan, math.inf, -math.inf])
+WORDS = st.sampled_from(["", "phong", "diffuse", "sphere", "mesh", "plane", "point", "spot", "area", "disk", "Au",
+                         "red-plastic", "meshes/tetra.obj", "meshes", "\u00e9\u4e2d\U0001f600", "a\nb", "\u2028"])
+SCALARS = st.one_of(EXTREMES, EXTREMES, st.booleans(), st.integers(), st.floats(), st.text(max_size=12), WORDS, WORDS,
+                    st.sampled_from(DATES))
 KNOWN = {"name", "description", "version", "camera", "render", "reference", "effects", "material", "object",
          "light", "ambient", "transform", "translate", "rotate", "axis", "angle", "scale", "type", "file"} | {
-    f.name for cls in (S.Camera, S.RenderSettings, S.ReferenceSettings, S.EffectOverrides, S.Material, S.Object,
-                       S.PointLight, S.DirectionalLight, S.SpotLight, S.AreaLight, S.Ambient)
+    f.name for cls in (S.Camera, S.RenderSettings, S.ReferenceSettings, S.EffectOverrides, S.ShadowSettings,
+                       S.Material, S.Object, S.PointLight, S.DirectionalLight, S.SpotLight, S.AreaLight, S.Ambient)
     for f in dataclasses.fields(cls)}
 KEYS = st.one_of(st.sampled_from(sorted(KNOWN)), st.text(max_size=8))
 GARBAGE = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(KEYS, inner, max_size=4),
                        max_leaves=8)
 NEW_KEYS = st.text(min_size=1, max_size=10).filter(lambda k: k not in KNOWN)
-BAD = [math.nan, math.inf, -math.inf, DATES[0]]      # wrong for every key the format has
+# Wrong for every key of the format: not finite, beyond float or |x| > 1e30, not a TOML type any key takes.
+BAD = [math.nan, math.inf, -math.inf, 10 ** 400, -10 ** 400, 1e308, -1e308, DATES[0]]
 
 
 @st.composite
@@ -188,8 +191,10 @@ def mutated(draw, doc):
             parent[last][draw(KEYS)] = draw(GARBAGE)
         elif isinstance(parent[last], list):
             parent[last].insert(draw(st.integers(0, len(parent[last]))), draw(GARBAGE))
+        elif isinstance(parent, dict):
+            parent[draw(KEYS)] = draw(GARBAGE)
         else:
-            parent[draw(KEYS) if isinstance(parent, dict) else len(parent)] = draw(GARBAGE)
+            parent.append(draw(GARBAGE))
     return doc
 
 
@@ -200,8 +205,8 @@ def test_writer_round_trips(base):
 
 
 def test_every_bad_node_is_named_by_its_key_path(base, scene_file):
-    """Exhaustive: each key, item and table of the full scene, replaced by NaN, +-Inf or a datetime,
-    is refused with exactly its own key path."""
+    """Exhaustive: each key, item and table of the full scene, replaced by each BAD value, is refused
+    with exactly its own key path."""
     assert S.parse_scene(copy.deepcopy(base), scene_file)
     wrong = []
     paths = list(all_paths(base))
@@ -214,8 +219,19 @@ def test_every_bad_node_is_named_by_its_key_path(base, scene_file):
     assert wrong == []
 
 
-@FAST
-@settings(max_examples=100)
+def test_every_table_names_an_unknown_key_on_one_line(base, scene_file):
+    """Exhaustive: a key with line breaks added to each table is named, escaped, on one line."""
+    tables = [()] + [p for p in all_paths(base) if isinstance(get(base, p), dict)]
+    assert len(tables) > 20
+    for path in tables:
+        doc = copy.deepcopy(base)
+        get(doc, path)["x\ny\u2028z"] = 1
+        e = outcome(doc, scene_file)
+        assert isinstance(e, S.SceneError) and e.key == key_path(path + ("x\ny\u2028z",)), path
+        assert str(e) == f"{scene_file}: {key_path(path + ('x',))}\\ny\\u2028z: unknown key"
+
+
+@examples(100)
 @given(data=st.data())
 def test_an_unknown_key_anywhere_is_named(base, scene_file, data):
     tables = [()] + [p for p in all_paths(base) if isinstance(get(base, p), dict)]
@@ -227,8 +243,7 @@ def test_an_unknown_key_anywhere_is_named(base, scene_file, data):
     assert (e.key, e.detail) == (key_path(path + (key,)), "unknown key")
 
 
-@FAST
-@settings(max_examples=200)
+@examples(200)
 @given(data=st.data())
 def test_mutated_documents_give_a_scene_or_a_scene_error(base, scene_file, data):
     doc = data.draw(mutated(base))
@@ -242,15 +257,13 @@ def test_mutated_documents_give_a_scene_or_a_scene_error(base, scene_file, data)
     assert type(again) is type(result) and str(again) == str(result)
 
 
-@FAST
-@settings(max_examples=100)
+@examples(100)
 @given(doc=st.dictionaries(KEYS, GARBAGE, max_size=8))
 def test_random_documents(scene_file, doc):
     assert_sound(outcome(doc, scene_file), scene_file)
 
 
-@FAST
-@settings(max_examples=100)
+@examples(100)
 @given(doc=st.fixed_dictionaries({"camera": GARBAGE, "material": st.lists(GARBAGE, max_size=3),
                                   "object": st.lists(st.dictionaries(KEYS, GARBAGE, max_size=6), max_size=3),
                                   "light": st.lists(st.dictionaries(KEYS, GARBAGE, max_size=6), max_size=3)}))
@@ -266,22 +279,28 @@ def _load(file, content: bytes):
         return e
 
 
-@FAST
-@settings(max_examples=100)
+@examples(100)
 @given(text=st.text(max_size=200))
 def test_random_text(scene_file, text):
     assert_sound(_load(scene_file, text.encode("utf-8", "surrogatepass")), scene_file)
 
 
-@FAST
-@settings(max_examples=50)
+@examples(50)
 @given(content=st.binary(max_size=200))
 def test_random_bytes(scene_file, content):
     assert_sound(_load(scene_file, content), scene_file)
 
 
-@FAST
-@settings(max_examples=150)
+@examples(40)
+@given(kind=st.sampled_from(["array", "table", "integer", "float"]), n=st.integers(1, 6000))
+def test_pathological_toml(scene_file, kind, n):
+    """Deep nesting (RecursionError in tomllib) and integers of thousands of digits (ValueError in int())."""
+    text = {"array": "a = " + "[" * n + "]" * n, "table": "a = " + "{b = " * n + "1" + "}" * n,
+            "integer": "[camera]\nfov = 1" + "0" * n, "float": "[camera]\nfov = 0." + "0" * n + "1"}[kind]
+    assert_sound(_load(scene_file, text.encode()), scene_file)
+
+
+@examples(150)
 @given(data=st.data())
 def test_mutated_text(full_scene_text, scene_file, data):
     """The full scene file with a few characters deleted, inserted or replaced."""
@@ -315,8 +334,7 @@ def _cli_case(doc, folder: Path):
     return file, folder / "cli-out" / "img.png", f"phong: error: {expected}\n"
 
 
-@FAST
-@settings(max_examples=25)
+@examples(25)
 @given(data=st.data())
 def test_cli_in_process_refuses_mutated_files(base, shared_scene_dir, data):
     file, out, message = _cli_case(data.draw(refused_documents(base)), shared_scene_dir)
@@ -327,11 +345,12 @@ def test_cli_in_process_refuses_mutated_files(base, shared_scene_dir, data):
     assert not out.parent.exists()
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@examples(4)
 @given(data=st.data())
 def test_cli_subprocess_refuses_mutated_files(base, shared_scene_dir, data):
     file, out, message = _cli_case(data.draw(refused_documents(base)), shared_scene_dir)
-    p = subprocess.run([str(Path(sys.executable).with_name("phong")), "render", str(file), "-o", str(out)],
-                       capture_output=True, text=True, timeout=60)
+    script = Path(sys.executable).with_name("phong")
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "phong.cli"]
+    p = subprocess.run([*command, "render", str(file), "-o", str(out)], capture_output=True, text=True, timeout=60)
     assert (p.returncode, p.stderr, p.stdout) == (2, message, "")
     assert not out.parent.exists()
