@@ -8,18 +8,21 @@ Data-parallel passes, no Python loop over triangles or pixels:
    (Sutherland-Hodgman against one plane) into one or two triangles, the cut points computed from
    the edge's lower-indexed vertex so that neighbours agree to the bit; none is dropped whole and
    nothing is projected through w <= 0;
-3. triangle setup: vertices snapped to 1/256 sample, signed area (zero-area triangles are skipped,
+3. triangle setup: vertices snapped to 1/16 sample, signed area (zero-area triangles are skipped,
    back faces culled only where the caller says it cannot change the image), bounding box clamped
    to the image, edge functions;
-4. fragment generation: one fragment per sample centre in each bounding box, found from a flat
-   fragment index by an inclusive prefix sum of per-triangle start marks (O(1) per fragment);
-5. depth test: ``scatter_reduce(Min)`` of packed keys (float32 view depth bits << 32 | triangle id)
-   into a visibility buffer, one UInt64 per sample; ~0 marks the background.
+4. fragment generation: each bounding box is cut into spans (row segments of at most SPAN
+   samples); one lane walks a span, finding its triangle from its index by an inclusive prefix sum
+   of per-triangle start marks, and steps the edge functions along the row;
+5. depth test: packed keys (float32 view depth bits << 32 | triangle id), one UInt64 per sample
+   in the visibility buffer, ~0 for the background: a plain scatter, then an atomic min only for
+   the fragments that beat what was stored (see ``fragment_pass``).
 
-Fill rule: every edge function is evaluated from its endpoints in a canonical (lexicographic)
-order, in float64 on coordinates snapped to 1/256, so two triangles that share an edge compute the
-exact same value with opposite signs; a sample exactly on an edge goes to the side the sample would
-fall on if nudged by (eps^2, eps). Shared edges are covered exactly once: watertight.
+Fill rule: with vertices snapped to 1/16 sample and sample centres at odd multiples of 1/32, every
+edge function value is an integer, computed exactly in float64 (for coordinates within ~5 million
+samples of the image), so two triangles that share an edge compute exactly opposite values; a
+sample exactly on an edge goes to the triangle it would fall in if nudged by (eps^2, eps). Shared
+edges are covered exactly once: watertight. Edges move by at most 1/32 sample.
 
 Sample layout: the visibility buffer holds the k^2 samples of a pixel contiguously,
 index = (j W + i) k^2 + b k + a for sample (a, b) of pixel (i, j), so a box filter is a block sum.
@@ -264,7 +267,7 @@ def fragment_pass(t, view, s: Setup, keys, k: int, counts=None):
     else:
         base = (y // k) * W * (k * k) + (y % k) * k
 
-    def body(i):
+    def fragment(i):
         fi = t.Float64(i)
         inside = (E[0] + A[0] * fi > 0) & (E[1] + A[1] * fi > 0) & (E[2] + A[2] * fi > 0)
         plane = z_row + zx * t.Float(i)
@@ -273,12 +276,29 @@ def fragment_pass(t, view, s: Setup, keys, k: int, counts=None):
         x = x0 + i
         target = base + x if k == 1 else base + (x // k) * (k * k) + x % k
         key = (t.UInt64(dr.reinterpret_array(t.UInt32, depth)) << 32) | tri
-        dr.scatter_reduce(dr.ReduceOp.Min, keys, key, target, inside)
+        return inside, target, key
+
+    # The depth test in two walks. The first stores every covering fragment's key with a plain
+    # scatter: each sample ends up holding *some* covering key (which one is a race). The second
+    # lets only the fragments that beat the stored key do an atomic min, so the atomics, which
+    # cost far more than plain stores, are paid only where triangles overlap. The result is the
+    # exact minimum: the winning fragment either finds itself stored or lowers the sample to it.
+    def store(i):
+        inside, target, key = fragment(i)
+        dr.scatter(keys, key, target, inside)
         if counts is not None:  # a test aid: how many fragments landed on each sample
             dr.scatter_reduce(dr.ReduceOp.Add, counts, t.UInt32(1), target, inside)
         return (i + 1,)
 
-    dr.while_loop((t.UInt32(i0),), lambda i: i < i1, body)
+    def resolve(i):
+        inside, target, key = fragment(i)
+        beats = inside & (key < dr.gather(t.UInt64, keys, target, inside))
+        dr.scatter_reduce(dr.ReduceOp.Min, keys, key, target, beats, mode=dr.ReduceMode.Direct)
+        return (i + 1,)
+
+    dr.while_loop((t.UInt32(i0),), lambda i: i < i1, store)
+    dr.eval(keys)
+    dr.while_loop((t.UInt32(i0),), lambda i: i < i1, resolve)
 
 
 def rasterize(t, view, k: int, positions, faces, cull=None, timer=None, count=False) -> Visibility:

@@ -24,15 +24,19 @@ warm-up (the order flips every frame):
 - llvmpipe: clear + draw + ``ctx.finish()`` + reading the float framebuffer into numpy (rows
   flipped to row 0 at the top); the same without the read-back is reported beside it.
 
-Reported: medians (and minima) over ``--frames`` timed frames, the ratio native / llvmpipe, the
-native per-pass breakdown (``Frame.timings``), peak memory of one native frame (process RSS
-high-water mark, reset through /proc/self/clear_refs, and Dr.Jit's allocator watermark), the
-first frame of each shading (tracing + kernel compilation or kernel-cache load), a scaling table
-(Phong shading: time against pixels at fixed triangles and against triangles at fixed pixels,
-with the log-log slope fitted: 1 is linear growth), and the difference of the two images: mean
-and maximum absolute difference in linear radiance and the share of pixels whose display values
-(phong.image's transform: sRGB OETF of clip(L, 0, 1), not quantized) differ by more than 1/255
-in some channel. An independent rasterizer drawing the same frame is a free cross-check.
+Reported: medians (with quartiles) of ``--frames`` timed frames (default 20, after 3 warm-up
+frames; every frame preceded by 20 ms of idle, so that neither side pays for the other's spinning
+thread pool), the ratio native / llvmpipe, the native per-pass breakdown (``Frame.timings``),
+peak memory of one native frame (process RSS high-water mark, reset through /proc/self/clear_refs,
+and Dr.Jit's allocator watermark), the first frame of each shading (tracing + kernel compilation
+or kernel-cache load), a scaling table (Phong shading: time against pixels at fixed triangles and
+against triangles at fixed pixels, fitted as t = t0 + c x^k: k = 1 is linear growth; the raw
+log-log slope beside it), and the difference of the two images: mean and maximum absolute
+difference in linear radiance and the share of pixels whose display values (phong.image's
+transform: sRGB OETF of clip(L, 0, 1), not quantized) differ by more than 1/255 in some channel.
+An independent rasterizer drawing the same frame is a free cross-check: inside triangles the two
+agree to float precision; pixels within a snapping step of an edge may go to the neighbour
+(phong snaps vertices to 1/16 pixel, llvmpipe to 1/256, and their tie rules differ).
 
 Without moderngl, EGL or llvmpipe the command says what to install and exits 2.
 """
@@ -40,7 +44,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import platform
 import statistics
@@ -60,10 +63,11 @@ PASSES = ("vertex", "setup", "fragments", "shade", "resolve", "total")
 class Settings:
     """What one benchmark run measures."""
     size: int = 1024
-    frames: int = 15
+    frames: int = 20
     warmup: int = 3
+    pause: float = 0.02      # seconds of idle before every frame (see Bench.case)
     meshes: tuple = ("icosphere-5", "icosphere-6", "icosphere-7", "quad")
-    scaling_sizes: tuple = (256, 512, 1024, 2048)       # at scaling_fixed_mesh
+    scaling_sizes: tuple = (256, 362, 512, 724, 1024, 1448, 2048)       # at scaling_fixed_mesh
     scaling_fixed_mesh: str = "icosphere-6"
     scaling_meshes: tuple = ("icosphere-4", "icosphere-5", "icosphere-6", "icosphere-7", "icosphere-8")
     scaling: bool = True
@@ -73,9 +77,10 @@ class Settings:
 
 
 FULL = Settings()
-QUICK = Settings(size=96, frames=3, warmup=1, meshes=("icosphere-2", "icosphere-3", "quad"),
-                 scaling_sizes=(32, 64, 128), scaling_fixed_mesh="icosphere-3",
-                 scaling_meshes=("icosphere-1", "icosphere-2", "icosphere-3"), quick=True)
+QUICK = Settings(size=96, frames=3, warmup=1, pause=0.002, meshes=("icosphere-2", "icosphere-3", "quad"),
+                 scaling_sizes=(32, 48, 64, 96, 128), scaling_fixed_mesh="icosphere-3",
+                 scaling_meshes=("icosphere-0", "icosphere-1", "icosphere-2", "icosphere-3", "icosphere-4"),
+                 quick=True)
 
 MODERNGL_HINT = ("the llvmpipe side needs moderngl: install the bench extra, "
                  "pip install 'phong-validation[bench]' (or pip install moderngl)")
@@ -332,8 +337,8 @@ class Llvmpipe:
             vbo, ibo = mesh.objects[key]
             vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_p", "in_n")], index_buffer=ibo, index_element_size=4)
             if shading == "phong":
-                ssbo = ctx.buffer(np.ascontiguousarray(np.concatenate([ng, np.zeros((ng.shape[0], 1), np.float32)], 1)).tobytes())
-                mesh.objects["phong"] = [ssbo]
+                ng4 = np.concatenate([ng, np.zeros((ng.shape[0], 1), np.float32)], 1)   # std430 vec4
+                mesh.objects["phong"] = [ctx.buffer(np.ascontiguousarray(ng4).tobytes())]
         mesh.vaos[shading] = vao
         return vao
 
@@ -424,7 +429,10 @@ def memory_probe(frame_fn, backend: str = "llvm") -> dict:
     """Peak memory of one call of ``frame_fn``: the process RSS high-water mark (reset before the
     frame where Linux allows it, else the lifetime peak) and, for the native side, Dr.Jit's
     allocator watermark (arrays alive at the peak, the scene's included; its cache excluded)."""
+    import gc
     import drjit as dr
+    gc.collect()
+    dr.flush_malloc_cache()   # hand Dr.Jit's cached blocks back, so the frame's own allocations show
     reset = _reset_peak_rss()
     before = _status_kib("VmRSS")
     jb = dr.JitBackend.LLVM if backend == "llvm" else dr.JitBackend.CUDA
@@ -466,6 +474,12 @@ def _median(xs):
     return float(statistics.median(xs))
 
 
+def _spread(xs) -> dict:
+    """Minimum and quartiles of frame times (the spread shows how noisy the machine was)."""
+    q = np.percentile(np.asarray(xs, dtype=np.float64), [25, 75])
+    return {"min_s": float(min(xs)), "p25_s": float(q[0]), "p75_s": float(q[1])}
+
+
 class Bench:
     """Runs the cases; keeps one native Renderer and one GL mesh per (mesh, size) at a time."""
 
@@ -479,24 +493,22 @@ class Bench:
         import phong
         key = (mesh, size)
         if self._loaded and self._loaded[0] == key:
-            return self._loaded[1], self._loaded[2]
-        if self._loaded:
-            self.gl.release(self._loaded[2])
-        self._loaded = None
+            return self._loaded[1:]
+        self.close()
         scene = bench_scene(mesh, size)
         t0 = time.perf_counter()
         renderer = phong.Renderer(scene, backend_name=self.s.backend)
-        renderer.bench_setup_seconds = time.perf_counter() - t0
+        t1 = time.perf_counter()
         glmesh = self.gl.upload(scene)
-        self._loaded = (key, renderer, glmesh)
-        return renderer, glmesh
+        self._loaded = (key, renderer, glmesh, t1 - t0)
+        return self._loaded[1:]
 
     def case(self, mesh: str, size: int, shading: str, memory: bool = True) -> dict:
         key = (mesh, size, shading)
         if key in self.results:
             return self.results[key]
         self.progress(f"{mesh} ({mesh_triangles(mesh):,} triangles), {size} x {size}, {shading}")
-        renderer, glmesh = self._load(mesh, size)
+        renderer, glmesh, setup_s = self._load(mesh, size)
         frames = {"native": [], "llvmpipe": [], "llvmpipe_no_readback": []}
         passes: dict[str, list] = {}
         first = {}
@@ -508,9 +520,14 @@ class Bench:
             img = f.image
             return img, time.perf_counter() - t0, f
 
+        # The sides alternate, the order flipping every frame (N L L N N L ...). Each frame starts
+        # after a short pause: a thread pool that has just finished spins for a few milliseconds
+        # (Dr.Jit's and llvmpipe's alike) and, on few cores, slows whichever side runs next.
         for i in range(self.s.warmup + self.s.frames):
             sides = ("native", "llvmpipe") if i % 2 == 0 else ("llvmpipe", "native")
             for side in sides:
+                if self.s.pause:
+                    time.sleep(self.s.pause)
                 if side == "native":
                     img, dt, f = native_frame()
                     first.setdefault("native", dt)
@@ -529,13 +546,13 @@ class Bench:
         out = {
             "mesh": mesh, "triangles": glmesh.triangles, "size": size, "pixels": size * size,
             "shading": shading, "frames": self.s.frames, "warmup": self.s.warmup,
-            "native": {"median_s": _median(frames["native"]), "min_s": min(frames["native"]),
+            "native": {"median_s": _median(frames["native"]), **_spread(frames["native"]),
                        "first_frame_s": first["native"], "frames_s": frames["native"],
                        "breakdown_s": {k: _median(v) for k, v in passes.items()},
-                       "setup_s": getattr(renderer, "bench_setup_seconds", None),
+                       "scene_setup_s": setup_s,   # phong.Renderer(scene): geometry + upload, once
                        "fragments": int(stats.get("fragments", 0)),
                        "screen_triangles": int(stats.get("screen_triangles", 0))},
-            "llvmpipe": {"median_s": _median(frames["llvmpipe"]), "min_s": min(frames["llvmpipe"]),
+            "llvmpipe": {"median_s": _median(frames["llvmpipe"]), **_spread(frames["llvmpipe"]),
                          "median_no_readback_s": _median(frames["llvmpipe_no_readback"]),
                          "first_frame_s": first["llvmpipe"], "frames_s": frames["llvmpipe"],
                          "frames_no_readback_s": frames["llvmpipe_no_readback"]},
@@ -555,21 +572,50 @@ class Bench:
         if self._loaded:
             self.gl.release(self._loaded[2])
             self._loaded = None
+            import gc
+            gc.collect()
 
 
 def fit_exponent(x, y) -> float:
-    """The slope of log y against log x (least squares): 1 is linear growth."""
+    """The slope of log y against log x (least squares)."""
     lx, ly = np.log(np.asarray(x, dtype=np.float64)), np.log(np.asarray(y, dtype=np.float64))
     return float(np.polyfit(lx, ly, 1)[0])
+
+
+def fit_scaling(x, y) -> dict:
+    """t = t0 + c x^k, fitted in relative error (least squares on log t), t0 >= 0, k in [0.05, 4].
+
+    t0 is the cost that does not grow with x (per-triangle work when x is pixels, per-pixel work
+    when x is triangles); k is how the rest grows: 1 is linear. The raw log-log slope of t is
+    given beside it (below 1 whenever the fixed part matters)."""
+    from scipy.optimize import least_squares
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    xs = x / x.max()                      # keep c of order y
+
+    def resid(q):
+        t0, c, k = q
+        return np.log(t0 + c * xs ** k) - np.log(y)
+
+    best = None
+    for t0 in (0.0, 0.5 * y.min()):
+        q0 = [t0, max(y.max() - t0, 1e-9), 1.0]
+        r = least_squares(resid, q0, bounds=([0.0, 1e-12, 0.05], [y.max(), 10 * y.max(), 4.0]))
+        if best is None or r.cost < best.cost:
+            best = r
+    t0, c, k = map(float, best.x)
+    pred = t0 + c * xs ** k
+    return {"exponent": k, "fixed_s": t0, "variable_s_at_max": c,
+            "rms_relative_error": float(np.sqrt(np.mean((pred / y - 1) ** 2))),
+            "exponent_loglog": fit_exponent(x, y), "exponent_loglog_upper": fit_exponent(x[-2:], y[-2:])}
 
 
 def _scaling_entry(points, x_key):
     xs = [p[x_key] for p in points]
     entry = {"points": points}
     for side in ("native", "llvmpipe"):
-        ys = [p[f"{side}_s"] for p in points]
-        entry[f"exponent_{side}"] = fit_exponent(xs, ys)
-        entry[f"exponent_{side}_upper"] = fit_exponent(xs[-2:], ys[-2:])  # the last two points
+        entry[f"fit_{side}"] = fit_scaling(xs, [p[f"{side}_s"] for p in points])
+        entry[f"exponent_{side}"] = entry[f"fit_{side}"]["exponent"]
     return entry
 
 
@@ -609,25 +655,33 @@ def run_bench(settings: Settings, progress=None) -> dict:
         gl_info = {"renderer": gl.renderer, "version": gl.version, "threads": gl.threads}
         gl.close()
     ratios = {s: {c["mesh"]: c["ratio"] for c in cases if c["shading"] == s} for s in SHADINGS}
-    peak = max((c["native"]["memory"]["peak_rss_mib"] for c in bench.results.values()), default=None)
+    heaviest = max(bench.results.values(), key=lambda c: c["native"]["memory"]["peak_rss_mib"])
+    first = max(bench.results.values(), key=lambda c: c["native"]["first_frame_s"])
     return {
         "settings": {"size": settings.size, "frames": settings.frames, "warmup": settings.warmup,
+                     "pause": settings.pause,
                      "meshes": list(settings.meshes), "quick": settings.quick, "backend": settings.backend,
                      "model": "classic", "statistic": "median",
                      "timing": {"native": "wall time of phong.Renderer(scene).render(shading, 'classic') "
                                           "returning the image as numpy",
                                 "llvmpipe": "clear + draw + ctx.finish() + read of the RGBA32F framebuffer "
                                             "into numpy (rows flipped); no_readback: without the read",
-                                "order": "native and llvmpipe alternated frame by frame, order flipped every frame"}},
+                                "order": "native and llvmpipe alternated frame by frame, order flipped every "
+                                         "frame, `pause` seconds idle before each frame"}},
         "environment": {"llvmpipe": gl_info, "drjit": dr.__version__, "drjit_threads": int(dr.thread_count()),
                         "phong": phong.__version__, "python": platform.python_version(),
                         "machine": platform.machine(), "cpus": os.cpu_count(), "processor": _cpu_name()},
         "ratios": ratios,
         "cases": cases,
         "scaling": scaling,
-        "memory": {"native_peak_rss_mib": peak,
-                   "native_drjit_watermark_mib": max(c["native"]["memory"]["drjit_watermark_mib"]
-                                                     for c in bench.results.values())},
+        "memory": {"native_peak_rss_mib": heaviest["native"]["memory"]["peak_rss_mib"],
+                   "native_drjit_watermark_mib": heaviest["native"]["memory"]["drjit_watermark_mib"],
+                   "case": {"mesh": heaviest["mesh"], "triangles": heaviest["triangles"], "size": heaviest["size"],
+                            "shading": heaviest["shading"]}},
+        "first_frame": {"native_max_s": first["native"]["first_frame_s"], "mesh": first["mesh"],
+                        "size": first["size"], "shading": first["shading"],
+                        "note": "the first frame of a shading after phong.Renderer(scene): tracing plus kernel "
+                                "compilation, or the load from Dr.Jit's kernel cache when it is warm"},
     }
 
 
@@ -651,21 +705,24 @@ def _ms(x):
 def print_report(res: dict, console=None):
     from rich.console import Console
     from rich.table import Table
-    console = console or Console(width=None if sys.stdout.isatty() else 160)
+    console = console or Console(width=None if sys.stdout.isatty() else 160, markup=False, highlight=False)
     st, env = res["settings"], res["environment"]
-    console.print(f"[bold]phong-validate bench[/bold]: native (Dr.Jit {env['drjit']}, {st['backend']}, "
+    console.print(f"phong-validate bench: native (Dr.Jit {env['drjit']}, {st['backend']}, "
                   f"{env['drjit_threads']} threads) against {env['llvmpipe']['renderer']} "
                   f"({env['llvmpipe']['version']}, threads {env['llvmpipe']['threads']}) on {env['processor']}")
     console.print(f"{st['size']} x {st['size']}, classic Phong model, back faces culled; medians of "
-                  f"{st['frames']} frames after {st['warmup']} warm-up frames, the two sides alternated")
+                  f"{st['frames']} frames after {st['warmup']} warm-up frames, the two sides alternated "
+                  f"frame by frame, {1e3 * st['pause']:.0f} ms idle before each frame")
     t = Table(title="time per frame (ms) and native / llvmpipe", title_justify="left")
-    for col in ("mesh", "triangles", "shading", "native", "llvmpipe", "llvmpipe draw", "ratio",
-                "ratio (draw)", "mean |d|", "max |d|", "> 1/255"):
+    for col in ("mesh", "triangles", "shading", "native", "(p25-p75)", "llvmpipe", "(p25-p75) ", "llvmpipe draw",
+                "ratio", "ratio (draw)", "mean |d|", "max |d|", "> 1/255"):
         t.add_column(col, justify="left" if col in ("mesh", "shading") else "right")
     for c in res["cases"]:
         im = c["image"]
-        t.add_row(c["mesh"], f"{c['triangles']:,}", c["shading"], _ms(c["native"]["median_s"]),
-                  _ms(c["llvmpipe"]["median_s"]), _ms(c["llvmpipe"]["median_no_readback_s"]),
+        n, g = c["native"], c["llvmpipe"]
+        t.add_row(c["mesh"], f"{c['triangles']:,}", c["shading"], _ms(n["median_s"]),
+                  f"{_ms(n['p25_s'])}-{_ms(n['p75_s'])}", _ms(g["median_s"]), f"{_ms(g['p25_s'])}-{_ms(g['p75_s'])}",
+                  _ms(g["median_no_readback_s"]),
                   f"{c['ratio']:.2f}", f"{c['ratio_no_readback']:.2f}", f"{im['mean_abs']:.2e}",
                   f"{im['max_abs']:.3f}", f"{100 * im['share_over_1_255']:.3f}%")
     console.print(t)
@@ -693,17 +750,26 @@ def print_report(res: dict, console=None):
                                           f"Phong shading)")):
             e = sc[axis]
             s = Table(title=label, title_justify="left")
-            for col in ("size", "triangles", "fragments", "native ms", "llvmpipe ms", "ratio", "peak RSS MiB"):
+            for col in ("size", "triangles", "fragments", "native ms", "vertex+setup", "fragments+shade",
+                        "llvmpipe ms", "ratio", "peak RSS MiB", "Dr.Jit peak MiB"):
                 s.add_column(col, justify="right")
             for p in e["points"]:
+                bd = p["native_breakdown_s"]
                 s.add_row(f"{p['size']}^2", f"{p['triangles']:,}", f"{p['fragments']:,}", _ms(p["native_s"]),
+                          _ms(bd.get("vertex", 0) + bd.get("setup", 0)),
+                          _ms(bd.get("fragments", 0) + bd.get("shade", 0)),
                           _ms(p["llvmpipe_s"]), f"{p['ratio']:.2f}",
-                          f"{p['native_peak_rss_mib']:.0f}" if p["native_peak_rss_mib"] else "-")
+                          f"{p['native_peak_rss_mib']:.0f}" if p["native_peak_rss_mib"] else "-",
+                          f"{p['native_drjit_watermark_mib']:.0f}" if p["native_drjit_watermark_mib"] else "-")
             console.print(s)
-            console.print(f"fitted exponent (time ~ {axis}^k, log-log least squares over all points): native "
-                          f"k = {e['exponent_native']:.2f}, llvmpipe k = {e['exponent_llvmpipe']:.2f}; over the "
-                          f"last two points: native {e['exponent_native_upper']:.2f}, llvmpipe "
-                          f"{e['exponent_llvmpipe_upper']:.2f} (1 = linear growth)")
+            for side in ("native", "llvmpipe"):
+                f = e[f"fit_{side}"]
+                console.print(f"  {side}: t = {_ms(f['fixed_s'])} ms + {_ms(f['variable_s_at_max'])} ms x "
+                              f"({axis} / {max(p[axis] for p in e['points']):,})^{f['exponent']:.2f}  "
+                              f"(fitted exponent {f['exponent']:.2f}, 1 = linear; rms error "
+                              f"{100 * f['rms_relative_error']:.1f}%; raw log-log slope "
+                              f"{f['exponent_loglog']:.2f}, {f['exponent_loglog_upper']:.2f} over the last two points)",
+                              markup=False, highlight=False)
     console.print(summary(res))
 
 
@@ -722,21 +788,32 @@ def summary(res: dict) -> str:
                  + ("the two rasterizers agree" if worst["image"]["share_over_1_255"] < 0.01
                     else "the two rasterizers DISAGREE"))
     m = res["memory"]
-    lines.append(f"native peak memory of one frame: {m['native_peak_rss_mib']:.0f} MiB process RSS, "
-                 f"{m['native_drjit_watermark_mib']:.0f} MiB Dr.Jit arrays")
+    lines.append(f"native peak memory of one frame: {m['native_peak_rss_mib']:.0f} MiB process RSS (the whole "
+                 f"process, llvmpipe's buffers included), {m['native_drjit_watermark_mib']:.0f} MiB of Dr.Jit arrays "
+                 f"({m['case']['mesh']}, {m['case']['triangles']:,} triangles, {m['case']['size']}^2, "
+                 f"{m['case']['shading']})")
+    ff = res["first_frame"]
+    lines.append(f"slowest first frame of a shading: {1e3 * ff['native_max_s']:.0f} ms ({ff['mesh']}, "
+                 f"{ff['size']}^2, {ff['shading']}; tracing + kernel compilation or kernel-cache load)")
     return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- command line
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
+def _int_at_least(lo: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {v}")
+        return v
+    return parse
+
+
+_positive_int = _int_at_least(1, "a positive integer")
+_count = _int_at_least(0, "a non-negative integer")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -746,7 +823,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "3 frames)")
     parser.add_argument("--frames", type=_positive_int, metavar="N",
                         help=f"timed frames per case, medians reported (default {FULL.frames}; quick {QUICK.frames})")
-    parser.add_argument("--warmup", type=int, metavar="N",
+    parser.add_argument("--warmup", type=_count, metavar="N",
                         help=f"untimed frames first (default {FULL.warmup}; quick {QUICK.warmup})")
     parser.add_argument("--size", type=_positive_int, metavar="PX",
                         help=f"image width = height (default {FULL.size}; quick {QUICK.size})")
@@ -763,8 +840,6 @@ def settings_from(args) -> Settings:
     if getattr(args, "frames", None):
         s = replace(s, frames=args.frames)
     if getattr(args, "warmup", None) is not None:
-        if args.warmup < 0:
-            raise BenchError(f"--warmup: expected a non-negative integer, got {args.warmup}")
         s = replace(s, warmup=args.warmup)
     if getattr(args, "size", None):
         s = replace(s, size=args.size)

@@ -74,7 +74,8 @@ def _parser(load: set[str]) -> argparse.ArgumentParser:
 def _known_errors() -> tuple[type, ...]:
     from phong.image import ImageError
     from phong.scene import SceneError
-    errors: list[type] = [CliError, SceneError, ImageError, OSError]
+    from validation import cli as this  # the importable module's class (this file may run as __main__)
+    errors: list[type] = [CliError, this.CliError, SceneError, ImageError, OSError]
     try:
         from phong.backend import BackendError
         errors.append(BackendError)
@@ -118,4 +119,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from validation.cli import main as _main  # one CliError class, whichever way this file was started
+    sys.exit(_main())

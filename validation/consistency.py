@@ -13,8 +13,14 @@ standard error sigma (validation/reference.py), channel by channel:
 rtol = 1e-5 is a float32 tolerance: two float32 implementations of the same formula differ by
 about that much (pow with alpha = 50 multiplies the rounding of r . b by 50), and so does the
 reference's M2 - M1^2 where the per-sample spread is tiny; it is negligible wherever Monte Carlo
-noise is visible. Where sigma and m are both 0 (unlit), z is 0 if x is 0 to within 1e-12 and
-the sentinel 1e6 otherwise.
+noise is visible.
+
+A pixel whose reference samples were all equal (sigma = 0: all of them unlit, say) has no
+variance estimate of its own, although its true value need not be exactly that: a pixel at an
+area light's terminator is lit by rare samples that 512 of them may all miss. Such a pixel
+borrows the largest standard error of its 8 neighbours (channel by channel); only where those
+are 0 too is the reference certain, and there z is 0 if |x - m| <= 1e-12 and the sentinel 1e6
+otherwise (a native image that lights what Mitsuba leaves dark fails there).
 
 Excluded from the test, and counted: the background (no object in the pixel's centre sample)
 and silhouettes (the pixel's footprint holds more than one object or the background: the native
@@ -59,8 +65,8 @@ class Agreement:
     z_critical: float             # a pixel fails when max_c z >= this
     required: float               # fraction of pixels that must pass (0.9975)
     rtol: float                   # float32 tolerance added to the standard error
-    pixels_degenerate: int = 0    # tested pixels the reference saw no spread in (stderr 0) but the
-                                  # native value differs: z is the sentinel 1e6 there
+    pixels_degenerate: int = 0    # tested pixels where the reference and its neighbours saw no spread
+                                  # (stderr 0) but the native value differs: z is the sentinel 1e6
     note: str = ""                # what was excluded, in words
 
     def as_dict(self) -> dict:
@@ -76,8 +82,25 @@ class Agreement:
                 f"({', '.join(f'{k} {v}' for k, v in self.excluded.items())})")
 
 
+def borrow_stderr(stderr) -> np.ndarray:
+    """(H, W, C) stderr where each 0 is replaced by the largest of its 8 neighbours (same channel)."""
+    s = np.asarray(stderr, dtype=np.float64)
+    zero = s == 0
+    if not zero.any():
+        return s
+    H, W = s.shape[:2]
+    p = np.pad(s, ((1, 1), (1, 1), (0, 0)))
+    nb = np.zeros_like(s)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                np.maximum(nb, p[1 + dy:1 + dy + H, 1 + dx:1 + dx + W], out=nb)
+    return np.where(zero, nb, s)
+
+
 def z_map(native, mean, stderr, rtol: float = RTOL) -> np.ndarray:
-    """(H, W, 3) float64 |native - mean| / sqrt(stderr^2 + (rtol mean)^2), sentinel-guarded."""
+    """(H, W, 3) float64 |native - mean| / sqrt(stderr^2 + (rtol mean)^2), a zero stderr borrowed
+    from the neighbours (borrow_stderr), sentinel-guarded."""
     x, m, s = (np.asarray(a, dtype=np.float64) for a in (native, mean, stderr))
     if s.ndim == 2:
         s = s[:, :, None]
@@ -85,12 +108,13 @@ def z_map(native, mean, stderr, rtol: float = RTOL) -> np.ndarray:
         raise ValueError(f"native: expected shape (H, W, 3), got {x.shape}")
     if m.shape != x.shape:
         raise ValueError(f"reference mean shape {m.shape} does not match the native image's {x.shape}")
-    s = np.broadcast_to(s, x.shape)
+    s = np.array(np.broadcast_to(s, x.shape))
     for name, a in (("native", x), ("mean", m), ("stderr", s)):
         if not np.isfinite(a).all():
             raise ValueError(f"{name}: holds NaN or Inf")
     if (s < 0).any():
         raise ValueError("stderr: negative values")
+    s = borrow_stderr(s)
     sigma = np.sqrt(s * s + (rtol * m) ** 2)
     d = np.abs(x - m)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -41,7 +41,6 @@ phong.materials.phong_params (kd, ks, alpha): the harness's "BRDF model" ladder 
 from __future__ import annotations
 
 import hashlib
-import math
 import warnings
 from dataclasses import dataclass
 

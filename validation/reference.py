@@ -37,6 +37,7 @@ checksum or its key, or has the wrong shape is ignored, deleted and rendered aga
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import inspect
 import json
@@ -169,10 +170,15 @@ def _versions() -> dict:
 
 
 def _code_digest() -> str:
+    """The source of the ``phong`` plugin and of the moment integrator: a change re-renders."""
     from validation import phong_bsdf
     h = hashlib.sha256()
-    h.update(inspect.getsource(phong_bsdf).encode())
-    h.update(inspect.getsource(_define_integrator).encode())
+    for obj in (phong_bsdf, _define_integrator):
+        try:
+            h.update(inspect.getsource(obj).encode())
+        except (OSError, TypeError):  # no source (frozen install): fall back to the version
+            from validation import __version__
+            h.update(f"{obj.__name__}@{__version__}".encode())
     return h.hexdigest()
 
 
@@ -277,9 +283,11 @@ class _Progress:
         if progress is True:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            console = Console(stderr=True)
+            # on a terminal only: a log or a pipe gets no bar drawn over and over, nor a stray last frame
             self.own = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                TextColumn("spp"), TimeElapsedColumn(), console=Console(stderr=True),
-                                transient=False)
+                                TextColumn("spp"), TimeElapsedColumn(), console=console,
+                                disable=not console.is_terminal)
             self.bar = self.own
         elif hasattr(progress, "add_task"):
             self.bar = progress
@@ -300,11 +308,8 @@ class _Progress:
             self.fn(done, self.total)
 
     def __exit__(self, *exc):
-        if self.own is not None:
+        if self.own is not None:   # a borrowed bar keeps its finished task; its owner stops it
             self.own.stop()
-        elif self.bar is not None and self.task is not None:
-            # leave a borrowed bar's finished task in place
-            pass
         return False
 
 
@@ -357,6 +362,7 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
     if cache:
         hit = _load_entry(key, (H, W))
         if hit is not None:
+            hit = dataclasses.replace(hit, materials=materials)  # the same image may serve both modes
             if progress is not False and progress is not None:
                 with _Progress(progress, spp, f"{scene.name}: reference (cached)") as bar:
                     bar.advance(spp)
@@ -414,6 +420,10 @@ def write_reference(ref: Reference, out) -> tuple[Path, Path]:
             os.close(fd)
             tmps.append(tmp)
             write_exr(tmp, image)
+        umask = os.umask(0)
+        os.umask(umask)
+        for tmp in tmps:  # mkstemp makes 0600 files; outputs get the usual permissions
+            os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmps[0], out)
         os.replace(tmps[1], err)
     finally:
@@ -444,6 +454,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--height", type=positive_int)
 
 
+def _check_writable(out: Path) -> None:
+    """Fail before rendering when OUT cannot be written: its nearest existing folder must be a
+    writable folder."""
+    from validation.cli import CliError
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise CliError(f"{out}: cannot write ({parent} is not a folder)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CliError(f"{out}: cannot write ({parent} is not writable)")
+
+
 def command(args) -> int:
     """``phong-validate reference SCENE -o OUT.exr [--spp N]``."""
     import sys
@@ -455,6 +478,7 @@ def command(args) -> int:
         raise CliError(f"{out}: expected an .exr output file (OUT.exr)")
     if out.is_dir():
         raise CliError(f"{out}: is a folder; expected OUT.exr")
+    _check_writable(out)
     if args.spp is not None and args.spp < 2:
         raise CliError(f"--spp: expected at least 2 (the standard error needs two samples), got {args.spp}")
     scene = phong.load_scene(args.scene)
