@@ -160,7 +160,7 @@ def clip(t, view, vc, faces):
 class Setup:
     """Per screen triangle: its bounding box, its edge functions and its depth plane, and the
     spans (row segments of at most SPAN samples) that fragment generation walks."""
-    x0: object; y0: object; bw: object; nseg: object; start: object   # noqa: E702
+    x0: object; y0: object; bw: object; nseg: object; nspans: object   # noqa: E702
     C: list                 # edge function at the box's first sample, + 1/2 where ties go inside
     A: list                 # its step along +x per sample
     B: list                 # its step along +y per sample
@@ -168,6 +168,7 @@ class Setup:
     tri: object
     spans: int
     fragments: int
+    start: object = None    # exclusive prefix sum of nspans
 
 
 def setup(t, view, st: ScreenTriangles, cull=None):
@@ -217,24 +218,29 @@ def setup(t, view, st: ScreenTriangles, cull=None):
     zx = ((w[1] - w[0]) * (Y[2] - Y[0]) - (w[2] - w[0]) * (Y[1] - Y[0])) * inv_area * SNAP
     zy = ((w[2] - w[0]) * (X[1] - X[0]) - (w[1] - w[0]) * (X[2] - X[0])) * inv_area * SNAP
     z00 = w[0] + zx * ((sx - X[0]) * inv) + zy * ((sy - Y[0]) * inv)
-    start = dr.prefix_sum(spans)
-    fragments = dr.sum(t.UInt64(bw) * t.UInt64(bh))
-    total = dr.sum(t.UInt64(spans))
-    dr.eval(start, x0, y0, bw, nseg, C, A, B, z00, zx, zy, fragments, total)
-    return Setup(t.UInt32(x0), t.UInt32(y0), t.UInt32(bw), t.UInt32(nseg), start, C, A, B,
-                 t.Float(z00), t.Float(zx), t.Float(zy), dr.select(valid, st.tri, 0),
-                 int(total[0]) if dr.width(total) else 0, int(fragments[0]) if dr.width(fragments) else 0)
+    # everything the fragment pass gathers, in its final type, in one kernel; the sums after it
+    # (a reduction of an unevaluated expression would trace the whole setup again)
+    box = t.UInt32(bw) * t.UInt32(bh)
+    out = Setup(t.UInt32(x0), t.UInt32(y0), t.UInt32(bw), t.UInt32(nseg), spans, C, A, B,
+                t.Float(z00), t.Float(zx), t.Float(zy), dr.select(valid, st.tri, 0), 0, 0)
+    dr.eval(out.x0, out.y0, out.bw, out.nseg, out.C, out.A, out.B, out.z00, out.zx, out.zy,
+            out.tri, spans, box)
+    out.start = dr.prefix_sum(spans)
+    counts = dr.sum(t.UInt64(spans)), dr.sum(t.UInt64(box))
+    dr.eval(out.start, counts)
+    out.spans, out.fragments = (int(c[0]) if dr.width(c) else 0 for c in counts)
+    return out
 
 
-def _owner(t, start, n: int):
+def _owner(t, start, spans, n: int):
     """For spans 0 .. n-1: the screen triangle each belongs to.
 
-    owner(f) = #{t : start[t] <= f} - 1 (empty triangles share their successor's start, so they
-    are counted but never owners): one scatter of marks and one inclusive prefix sum."""
+    Every triangle with spans writes its index at its first span (a plain scatter: those starts
+    are distinct); an inclusive prefix max then carries each index over its triangle's spans."""
     marks = dr.zeros(t.UInt32, n)
-    active = start < n
-    dr.scatter_reduce(dr.ReduceOp.Add, marks, t.UInt32(1), dr.select(active, start, 0), active)
-    return dr.minimum(dr.cumsum(marks) - 1, dr.width(start) - 1)
+    active = spans > 0
+    dr.scatter(marks, dr.arange(t.UInt32, dr.width(start)), start, active)
+    return dr.prefix_reduce(dr.ReduceOp.Max, marks, exclusive=False)
 
 
 def _div(t, l, d):
@@ -249,7 +255,7 @@ def fragment_pass(t, view, s: Setup, keys, k: int, counts=None):
     """Walk every span: coverage by the three edge functions, depth, and the depth test."""
     W = view.width // k
     n = s.spans
-    owner = _owner(t, s.start, n)
+    owner = _owner(t, s.start, s.nspans, n)
     g = lambda arr, T=t.Float64: dr.gather(T, arr, owner)  # noqa: E731
     row, seg = _div(t, dr.arange(t.UInt32, n) - g(s.start, t.UInt32), g(s.nseg, t.UInt32))
     i0 = seg * SPAN
@@ -293,12 +299,35 @@ def fragment_pass(t, view, s: Setup, keys, k: int, counts=None):
     def resolve(i):
         inside, target, key = fragment(i)
         beats = inside & (key < dr.gather(t.UInt64, keys, target, inside))
-        dr.scatter_reduce(dr.ReduceOp.Min, keys, key, target, beats, mode=dr.ReduceMode.Direct)
+        dr.scatter_reduce(dr.ReduceOp.Min, fix, key, target, beats, mode=dr.ReduceMode.Direct)
         return (i + 1,)
 
-    dr.while_loop((t.UInt32(i0),), lambda i: i < i1, store)
-    dr.eval(keys)
+    def store(i, covered):
+        inside, target, key = fragment(i)
+        dr.scatter(keys, key, target, inside)
+        if counts is not None:  # a test aid: how many fragments landed on each sample
+            dr.scatter_reduce(dr.ReduceOp.Add, counts, t.UInt32(1), target, inside)
+        return i + 1, covered + t.UInt32(inside)
+
+    def resolve(i):
+        inside, target, key = fragment(i)
+        beats = inside & (key < dr.gather(t.UInt64, keys, target, inside))
+        dr.scatter_reduce(dr.ReduceOp.Min, fix, key, target, beats, mode=dr.ReduceMode.Direct)
+        return (i + 1,)
+
+    _, covered = dr.while_loop((t.UInt32(i0), dr.zeros(t.UInt32, n)), lambda i, c: i < i1, store)
+    fragments, samples = dr.sum(t.UInt64(covered)), dr.count(keys != EMPTY)
+    dr.eval(keys, fragments, samples)
+    # as many covering fragments as covered samples: no sample was covered twice, nothing to resolve
+    if int(fragments[0]) == int(samples[0]):
+        return keys
+    # the atomics go to a second buffer: reading and updating one array in one kernel would make
+    # Dr.Jit copy it first
+    fix = t.UInt64(dr.arange(t.UInt32, dr.width(keys))) | EMPTY
+    dr.eval(fix)
     dr.while_loop((t.UInt32(i0),), lambda i: i < i1, resolve)
+    dr.eval(fix)
+    return dr.minimum(keys, fix)  # left unevaluated: it fuses into whatever reads the buffer
 
 
 def rasterize(t, view, k: int, positions, faces, cull=None, timer=None, count=False) -> Visibility:
@@ -315,8 +344,9 @@ def rasterize(t, view, k: int, positions, faces, cull=None, timer=None, count=Fa
     counts = dr.zeros(t.UInt32, view.width * view.height) if count else None
     with timer("fragments"):
         if s.spans:
-            fragment_pass(t, view, s, keys, k, counts)
-        dr.eval(keys, counts)
+            keys = fragment_pass(t, view, s, keys, k, counts)
+        if counts is not None:
+            dr.eval(counts)
     vis = Visibility(keys, view.width // k, view.height // k, k, s.fragments, int(dr.width(s.start)), clipped)
     vis.counts = counts
     return vis

@@ -67,6 +67,7 @@ class DeviceScene:
     ambient: tuple
     effects: fx.Effects
     cull: object
+    uniform: object = None       # the one PhongParams every object shares, or None
 
 
 @dataclass
@@ -110,6 +111,7 @@ def _upload(t, scene: Scene, geo: geometry.SceneGeometry, effects: fx.Effects, a
         alpha=t.Float(np.array([p.alpha for p in params], dtype=np.float32)),
         lights=lights, ambient=tuple(scene.ambient.radiance) if scene.ambient else (0.0, 0.0, 0.0),
         effects=effects, cull=t.Bool(closed[geo.face_object]) if closed.any() else None,
+        uniform=params[0] if all(p == params[0] for p in params) else None,
     )
 
 
@@ -131,12 +133,19 @@ class Renderer:
         t0 = time.perf_counter()
         self.dev = _upload(self.t, scene, self.geometry, self.effects, area_samples)
         self.upload_seconds = time.perf_counter() - t0
+        self._cull_cache = {}
 
     def _cull_mask(self, view):
         """Back faces of a closed mesh can only be seen from inside it or through a near-plane
         cut: cull only the objects the camera is outside of and the near plane does not touch."""
         if self.dev.cull is None:
             return None
+        key = (tuple(view.forward), view.near)
+        if key not in self._cull_cache:
+            self._cull_cache = {key: self._compute_cull(view)}
+        return self._cull_cache[key]
+
+    def _compute_cull(self, view):
         ok = []
         for m in self.geometry.meshes:
             z = (m.positions - view.eye) @ view.forward

@@ -78,6 +78,10 @@ class Surface:
 
 
 def material(t, dev, obj, active):
+    """(ka, kd, ks, alpha) of each point's object; constants when every object shares them."""
+    if dev.uniform is not None:
+        p = dev.uniform
+        return t.Array3f(*p.ka), t.Array3f(*p.kd), t.Array3f(*p.ks), t.Float(p.alpha)
     g = lambda arr, T: dr.gather(T, arr, obj, active)  # noqa: E731
     return g(dev.ka, t.Array3f), g(dev.kd, t.Array3f), g(dev.ks, t.Array3f), g(dev.alpha, t.Float)
 

@@ -244,20 +244,37 @@ def test_a_diffuse_only_scene_traces_no_specular_code():
     s = single()
     assert not phong.effects.infer(s).specular
     f_off, k_off = kernels_of(s)
-    forced = single(effects="[effects]\nspecular = true")
-    f_on, k_on = kernels_of(forced)
+    glossy = single(bsdf="phong", spec="specular = 1e-6\nexponent = 20")
+    assert phong.effects.infer(glossy).specular
+    _, k_glossy = kernels_of(glossy)
     ops_off = _shade_kernel_ir(k_off)["operation_count"]
-    ops_on = _shade_kernel_ir(k_on)["operation_count"]
+    ops_on = _shade_kernel_ir(k_glossy)["operation_count"]
     assert ops_on > ops_off + 20, (ops_off, ops_on)   # the mirror vector, the lobe's pow, ...
-    np.testing.assert_array_equal(f_on.image, f_off.image)  # ks = 0: the term adds exactly nothing
+    forced, _ = kernels_of(single(effects="[effects]\nspecular = true"))
+    np.testing.assert_array_equal(forced.image, f_off.image)  # ks = 0: the term adds exactly nothing
 
 
 def test_ambient_and_area_code_only_when_called_for():
-    plain = single()
+    # two materials, so coefficients are gathered per object rather than folded into constants
+    two = """
+[[material]]
+name = "other"
+bsdf = "diffuse"
+diffuse = 0.3
+[[object]]
+shape = "sphere"
+center = [3, 3, -3]
+radius = 0.1
+material = "other"
+[effects]
+shadows = false
+"""
+    plain = single(effects=two)
     assert not phong.effects.infer(plain).ambient and not phong.effects.infer(plain).area
     f, hist = kernels_of(plain)
-    ops = _shade_kernel_ir(hist)["operation_count"]
-    with_ambient = single(effects="[ambient]\nradiance = 0.2")
+    with_ambient = single(effects=two + "[ambient]\nradiance = 0.2")
     f2, hist2 = kernels_of(with_ambient)
-    assert _shade_kernel_ir(hist2)["operation_count"] > ops
-    assert f2.image.max() > f.image.max()
+    assert _shade_kernel_ir(hist2)["operation_count"] > _shade_kernel_ir(hist)["operation_count"] + 3
+    # where the sphere faces the camera the ambient term adds exactly ka La = 0.6 * 0.2
+    facing = phong.render(plain, buffers=True).buffers["object"] == 0
+    np.testing.assert_allclose((f2.image - f.image)[facing], 0.12, rtol=1e-5)
