@@ -24,6 +24,7 @@ __all__ = ["main", "SUBCOMMANDS", "CliError", "positive_int"]
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "reference": ("validation.reference", "render a scene's Mitsuba reference: mean and standard-error EXRs"),
     "bench": ("validation.bench", "time the native renderer against Mesa's llvmpipe on the same frame"),
+    "sweep": ("validation.sweep", "what accuracy costs in time: a grid of settings, its Pareto front"),
 }
 
 
