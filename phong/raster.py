@@ -285,23 +285,12 @@ def fragment_pass(t, view, s: Setup, keys, k: int, counts=None):
         return inside, target, key
 
     # The depth test in two walks. The first stores every covering fragment's key with a plain
-    # scatter: each sample ends up holding *some* covering key (which one is a race). The second
-    # lets only the fragments that beat the stored key do an atomic min, so the atomics, which
-    # cost far more than plain stores, are paid only where triangles overlap. The result is the
-    # exact minimum: the winning fragment either finds itself stored or lowers the sample to it.
-    def store(i):
-        inside, target, key = fragment(i)
-        dr.scatter(keys, key, target, inside)
-        if counts is not None:  # a test aid: how many fragments landed on each sample
-            dr.scatter_reduce(dr.ReduceOp.Add, counts, t.UInt32(1), target, inside)
-        return (i + 1,)
-
-    def resolve(i):
-        inside, target, key = fragment(i)
-        beats = inside & (key < dr.gather(t.UInt64, keys, target, inside))
-        dr.scatter_reduce(dr.ReduceOp.Min, fix, key, target, beats, mode=dr.ReduceMode.Direct)
-        return (i + 1,)
-
+    # scatter: each sample ends up holding *some* covering key (which one is a race), and counts
+    # the covering fragments. If there were no more of them than covered samples, no sample was
+    # covered twice and that is the answer. Otherwise a second walk lets only the fragments that
+    # beat the stored key do an atomic min, so the atomics, which cost far more than plain stores,
+    # are paid only where triangles overlap. The result is the exact minimum either way: the
+    # winning fragment either finds itself stored or lowers the sample to it.
     def store(i, covered):
         inside, target, key = fragment(i)
         dr.scatter(keys, key, target, inside)

@@ -8,7 +8,7 @@ samples of a pixel. ``phong.render`` is the one-call form.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import drjit as dr
 import numpy as np

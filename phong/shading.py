@@ -21,7 +21,7 @@ import drjit as dr
 from . import lights as L
 from . import reflection as R
 from . import shadows
-from .scene import AreaLight, DirectionalLight, PointLight, SpotLight
+from .scene import AreaLight, PointLight, SpotLight
 
 
 def _normalize(v, fallback):

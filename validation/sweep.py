@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 import phong
-from phong.scene import AreaLight, Scene
+from phong.scene import Scene
 
 FORMAT = 1
 SHADINGS = ("flat", "gouraud", "phong")
