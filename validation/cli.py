@@ -1,5 +1,6 @@
 """``phong-validate``: the harness's command line, a small dispatcher of subcommands.
 
+    phong-validate run SCENE_OR_DIR... [-o OUTDIR] [--spp N]  # validation/run.py: the report
     phong-validate reference SCENE -o OUT.exr [--spp N]     # validation/reference.py
 
 Each subcommand lives in its own module, listed in :data:`SUBCOMMANDS` as
@@ -22,35 +23,16 @@ import sys
 __all__ = ["main", "SUBCOMMANDS", "CliError", "positive_int"]
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("validation.run", "render scenes natively and in Mitsuba and write the comparison report"),
     "reference": ("validation.reference", "render a scene's Mitsuba reference: mean and standard-error EXRs"),
     "bench": ("validation.bench", "time the native renderer against Mesa's llvmpipe on the same frame"),
     "sweep": ("validation.sweep", "what accuracy costs in time: a grid of settings, its Pareto front"),
 }
 
 
-class CliError(Exception):
-    """Bad input or environment: exit status 2 with this one-line message."""
-
-
-def one_line(text: str) -> str:
-    """``text`` with control and line-breaking characters escaped, so a message is one line."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        print(one_line(f"{self.prog}: error: {message}"), file=sys.stderr)
-        sys.exit(2)
-
-
-def positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
+# one set of command-line conventions for both console scripts
+from phong.cli import CliError, _Parser, positive_int  # noqa: E402,F401 - re-exported
+from phong.scene import one_line  # noqa: E402,F401
 
 
 def _subcommand_name(argv) -> str | None:
