@@ -29,9 +29,11 @@ index = (j W + i) k^2 + b k + a for sample (a, b) of pixel (i, j), so a box filt
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import drjit as dr
+import numpy as np
 
 SNAP = 16.0      # sub-sample precision of vertex positions: 1/16 sample
 SPAN = 32        # samples per span: a fragment-pass lane walks at most this many
@@ -171,17 +173,26 @@ class Setup:
     start: object = None    # exclusive prefix sum of nspans
 
 
-def setup(t, view, st: ScreenTriangles, cull=None):
+def setup(t, view, st: ScreenTriangles, cull=None, tile_triangles: int | None = None):
     """Bounding boxes, span counts and edge functions of the screen triangles.
 
     Vertices are snapped to 1/SNAP sample; with sample centres at (16 x + 8, 16 y + 8) every
     edge function value is an integer, computed exactly in float64, so two triangles that share an
     edge compute exactly opposite values. A sample on an edge (E = 0) goes to the triangle it would
     fall into if nudged by (eps^2, eps): the one where the edge's +y step B > 0 (or B = 0, A > 0).
-    ``cull`` (Bool per input triangle) marks triangles whose back faces may be skipped."""
+    ``cull`` (Bool per input triangle) marks triangles whose back faces may be skipped.
+    ``tile_triangles``: rasterizing an atlas of views (:func:`rasterize_views`), triangle g
+    belongs to tile g // tile_triangles, stacked vertically: its rows are offset and clamped
+    to that tile's."""
     W, H = view.width, view.height
+    if tile_triangles is None:
+        y_lo, y_hi, offset = 0.0, float(H - 1), 0.0
+    else:
+        tile = t.Float(dr.select(st.tri != 0xFFFFFFFF, st.tri, 0) // tile_triangles)
+        y_lo, offset = tile * H, tile * H
+        y_hi = y_lo + float(H - 1)
     X = [t.Float64(dr.round(x * SNAP)) for x in st.X]
-    Y = [t.Float64(dr.round(y * SNAP)) for y in st.Y]
+    Y = [t.Float64(dr.round(y * SNAP)) + t.Float64(offset) * SNAP for y in st.Y]
     area2 = (X[1] - X[0]) * (Y[2] - Y[0]) - (X[2] - X[0]) * (Y[1] - Y[0])
     # the camera looks along +z with Y pointing down: counter-clockwise in the world is area2 < 0
     front = area2 < 0
@@ -197,8 +208,8 @@ def setup(t, view, st: ScreenTriangles, cull=None):
     # the samples whose centres c + 0.5 lie in [lo, hi]
     x0 = dr.clip(dr.ceil(lo_x - 0.5), 0.0, float(W))
     x1 = dr.clip(dr.floor(hi_x - 0.5), -1.0, float(W - 1))
-    y0 = dr.clip(dr.ceil(lo_y - 0.5), 0.0, float(H))
-    y1 = dr.clip(dr.floor(hi_y - 0.5), -1.0, float(H - 1))
+    y0 = dr.clip(dr.ceil(lo_y - 0.5), y_lo, y_hi + 1.0)
+    y1 = dr.clip(dr.floor(hi_y - 0.5), y_lo - 1.0, y_hi)
     bw = dr.select(valid, dr.maximum(x1 - x0 + 1.0, 0.0), 0.0)
     bh = dr.select(valid, dr.maximum(y1 - y0 + 1.0, 0.0), 0.0)
     nseg = dr.ceil(bw * (1.0 / SPAN))
@@ -339,6 +350,36 @@ def rasterize(t, view, k: int, positions, faces, cull=None, timer=None, count=Fa
     vis = Visibility(keys, view.width // k, view.height // k, k, s.fragments, int(dr.width(s.start)), clipped)
     vis.counts = counts
     return vis
+
+
+def rasterize_views(t, views, positions, faces) -> Visibility:
+    """One visibility buffer for several views that share size and projection (the faces of
+    shadow maps): an atlas of the views' buffers stacked vertically, view i at rows
+    [i H, (i + 1) H), i.e. the views' buffers one after the other. One set of passes for all."""
+    T, V, F = len(views), dr.width(positions), dr.width(faces[0])
+    v0 = views[0]
+
+    def per_view(attr):
+        a = np.array([getattr(v, attr) for v in views], dtype=np.float32).reshape(T, 3)
+        return t.Array3f(t.Float(a[:, 0]), t.Float(a[:, 1]), t.Float(a[:, 2]))
+
+    o, r, u, f = (per_view(a) for a in ("origin", "right", "up", "forward"))
+    i = dr.arange(t.UInt32, V * T)
+    vi, wi = i % V, i // V
+    p = dr.gather(t.Array3f, positions, vi) - dr.gather(t.Array3f, o, wi)
+    vc = t.Array3f(dr.dot(p, dr.gather(t.Array3f, r, wi)), dr.dot(p, dr.gather(t.Array3f, u, wi)),
+                   dr.dot(p, dr.gather(t.Array3f, f, wi)))
+    dr.eval(vc)
+    j = dr.arange(t.UInt32, F * T)
+    fj, wj = j % F, j // F
+    all_faces = [dr.gather(t.UInt32, faces[c], fj) + wj * V for c in range(3)]
+    st, clipped = clip(t, v0, vc, all_faces)
+    s = setup(t, v0, st, None, tile_triangles=F)
+    atlas = dataclasses.replace(v0, height=v0.height * T)
+    keys = t.UInt64(dr.arange(t.UInt32, atlas.width * atlas.height)) | EMPTY
+    if s.spans:
+        keys = fragment_pass(t, atlas, s, keys, 1)
+    return Visibility(keys, atlas.width, atlas.height, 1, s.fragments, int(dr.width(s.start)), clipped)
 
 
 class _NullTimer:

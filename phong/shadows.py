@@ -70,13 +70,11 @@ def _face_views(frames, origin, res, tan, near, ortho=False):
 
 
 def _depth(t, views, positions, faces) -> object:
-    """Rasterize each view; concatenate their depths (Float, EMPTY_DEPTH where nothing)."""
-    out = []
-    for v in views:
-        vis = raster.rasterize(t, v, 1, positions, faces)
-        bits = t.UInt32(vis.keys >> 32)
-        out.append(dr.select(vis.keys == raster.EMPTY, EMPTY_DEPTH, dr.reinterpret_array(t.Float, bits)))
-    d = dr.concat(out) if len(out) > 1 else out[0]
+    """Rasterize all views at once (an atlas); their depths one after the other (Float,
+    EMPTY_DEPTH where nothing)."""
+    vis = raster.rasterize_views(t, views, positions, faces)
+    bits = t.UInt32(vis.keys >> 32)
+    d = dr.select(vis.keys == raster.EMPTY, EMPTY_DEPTH, dr.reinterpret_array(t.Float, bits))
     dr.eval(d)
     return d
 
