@@ -12,7 +12,8 @@ A point p at depth z_p in a map face is lit by the light when
     z_p - texel(z_p) (bias + slope_bias tan(theta)) <= z_map
 
 for the texels of a pcf x pcf neighbourhood (percentage-closer filtering: the visibility is the
-share of texels that pass), with z_map the nearest occluder's depth stored at a texel,
+share of texels that pass; an area light's sample maps are read at one texel each, its penumbra
+coming from the N samples), with z_map the nearest occluder's depth stored at a texel,
 texel(z) = 2 z tan(fov / 2) / resolution the world size of a texel (2 h / resolution for an
 orthographic map), and theta the angle between the surface normal and s. With no bias a surface
 shadows itself between texel centres ("acne"); with too much, shadows detach from their
@@ -158,7 +159,9 @@ def visibility(t, sm: ShadowMap, p, origin, ng, s, sample=None):
     tan_theta = dr.minimum(dr.safe_sqrt(1.0 - cos * cos) / cos, 10.0)
     zb = z - texel * (cfg.bias + cfg.slope_bias * tan_theta)
     i0, j0 = t.Int32(dr.floor(X)), t.Int32(dr.floor(Y))
-    h = cfg.pcf // 2
+    # an area light's penumbra comes from its N sample maps: each is read at one texel (no PCF)
+    pcf = 1 if sample is not None else cfg.pcf
+    h = pcf // 2
     lit = t.Float(0.0)
     for dj in range(-h, h + 1):
         for di in range(-h, h + 1):
@@ -167,7 +170,7 @@ def visibility(t, sm: ShadowMap, p, origin, ng, s, sample=None):
             zm = dr.gather(t.Float, sm.depth, base + j * R + i)
             lit += dr.select(zb <= zm, 1.0, 0.0)
     inside = (X >= 0) & (X < R) & (Y >= 0) & (Y < R) & (z > 0)
-    return dr.select(inside, lit * (1.0 / (cfg.pcf * cfg.pcf)), 1.0)
+    return dr.select(inside, lit * (1.0 / (pcf * pcf)), 1.0)
 
 
 def _select_face(t, face, c):
