@@ -12,7 +12,8 @@ Primitives (local frame, then the object's ``center``, then its transform):
 - box: ``size = [x, y, z]``, each face a (2^s x 2^s)-quad grid with its own vertices;
 - cylinder: ``radius``, ``height`` along +y, 8 * 2^s sections, capped, caps with their own vertices;
 - torus: ``major_radius`` R in the xz plane, ``minor_radius`` r, 8 * 2^s x 4 * 2^s sections;
-- mesh: any file trimesh reads, path relative to the scene file.
+- mesh: any file trimesh reads, path relative to the scene file; its zero-area triangles are dropped
+  (:func:`drop_degenerate`).
 
 Normals: ``smooth`` is the area-weighted average of the faces around a vertex (n_v = normalize(
 sum_f A_f n_f)); ``face`` gives every triangle its own vertices with the face normal; ``analytic``
@@ -251,6 +252,9 @@ def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
     if obj.shape == "mesh":
         p, f = load_mesh_file(obj.file, scene_file, f"object[{index}].file")
         analytic = None
+        f = drop_degenerate(p, f)
+        if len(f) == 0:
+            raise SceneError(scene_file, f"object[{index}].file", f"mesh {obj.file} holds only zero-area triangles")
     else:
         p, f, analytic = _primitive(obj)
         p = p + np.asarray(obj.center)
@@ -270,10 +274,37 @@ def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
 
 
 def _watertight(p, f) -> bool:
+    """Closed and wound outwards: every edge shared by two faces in opposite directions and a
+    positive volume. Only then are back faces never seen from outside (a watertight mesh with some
+    faces wound the wrong way would lose them to back-face culling)."""
     try:
-        return bool(trimesh.Trimesh(p, f, process=False).is_watertight)
+        m = trimesh.Trimesh(p, f, process=False)
+        if not (m.is_watertight and m.is_winding_consistent):
+            return False
+        q = np.asarray(p, dtype=np.float64)[np.asarray(f)]
+        return bool(np.einsum("ij,ij->", q[:, 0], np.cross(q[:, 1], q[:, 2])) > 0)   # 6 x the signed volume
     except Exception:  # noqa: BLE001
         return False
+
+
+def drop_degenerate(p, f, rtol: float = 1e-12):
+    """The faces of nonzero area: a triangle whose cross product is <= rtol (longest edge)^2
+    (collinear or repeated vertices, to float64 rounding) covers nothing, but snapped to the
+    raster's 1/16-sample grid its three vertices need not stay collinear: it would become a
+    sliver that wins samples from the triangles it lies on, shaded without a plane."""
+    f = np.asarray(f)
+    if len(f) == 0:
+        return f
+    p = np.asarray(p, dtype=np.float64)
+    a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+    u, v, w = b - a, c - a, c - b
+    longest = np.maximum(np.maximum(np.einsum("ij,ij->i", u, u), np.einsum("ij,ij->i", v, v)),
+                         np.einsum("ij,ij->i", w, w))
+    x = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    y = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    z = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    keep = np.sqrt(x * x + y * y + z * z) > rtol * longest
+    return f if keep.all() else f[keep]
 
 
 @lru_cache(maxsize=32)

@@ -15,8 +15,9 @@ N stratified samples q_j (the centres of an n x m grid of equal-area cells, mapp
 Shirley and Chiu's concentric map), emitting on the side of its normal nl: cos theta_e = nl . (-s).
 
 All positions here are relative to the camera's eye (the renderer works in eye-relative
-coordinates to keep float32 precise far from the origin). d is clamped to >= 1e-6 x the scene's
-scale so that a light on the surface gives a large but finite E.
+coordinates to keep float32 precise far from the origin). d is clamped to >= MIN_DISTANCE (1e-7 m)
+so that a light on the surface gives a large but finite E, and a light exactly at p, which has no
+direction there, adds nothing (s = 0).
 """
 from __future__ import annotations
 
@@ -58,8 +59,11 @@ def spot_falloff(theta, cutoff: float, beam: float):
 
 def spot(t, light: SpotLight, x_rel, axis, p, model: str):
     s, d = _towards(t, _vec(t, x_rel), p)
-    cos_theta = dr.clip(dr.dot(-s, _vec(t, axis)), -1.0, 1.0)
-    f = spot_falloff(dr.acos(cos_theta), math.radians(light.cutoff), math.radians(light.beam))
+    # theta = atan2(|a x -s|, a . -s): accurate at every angle; acos(a . -s) is not near the axis,
+    # where float32 cos theta rounds to 1 for theta < 2.4e-4 rad (0.014 degrees)
+    a = _vec(t, axis)
+    theta = dr.atan2(dr.norm(dr.cross(a, -s)), dr.dot(a, -s))
+    f = spot_falloff(theta, math.radians(light.cutoff), math.radians(light.beam))
     I = _vec(t, light.intensity) * f
     E = I * dr.rcp(d * d) if model == "physical" else I
     return s, E, d

@@ -22,6 +22,12 @@ def unit(v):
     return np.where(n > 1e-300, v / np.where(n > 0, n, 1), 0.0)
 
 
+def distance(v):
+    """|v|, at least 1e-150: a light exactly at p has no direction (s = 0, so it adds nothing,
+    as in the renderer) and I / d^2 stays finite."""
+    return np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-150)
+
+
 def pixel_rays(scene):
     v = camera.view(scene.camera, 1)
     j, i = np.mgrid[0:v.height, 0:v.width]
@@ -48,14 +54,16 @@ def incident(scene, p):
     for L in scene.lights:
         if isinstance(L, PointLight):
             v = np.asarray(L.position) - p
-            d = np.linalg.norm(v, axis=-1, keepdims=True)
+            d = distance(v)
             I = np.asarray(L.intensity)
             out.append((v / d, I / d ** 2, I + 0 * d))
         elif isinstance(L, SpotLight):
             v = np.asarray(L.position) - p
-            d = np.linalg.norm(v, axis=-1, keepdims=True)
+            d = distance(v)
             axis = unit(np.subtract(L.target, L.position))
-            theta = np.arccos(np.clip(np.sum(-v / d * axis, -1, keepdims=True), -1, 1))
+            u = -v / d
+            theta = np.arctan2(np.linalg.norm(np.cross(axis, u), axis=-1, keepdims=True),
+                               np.sum(u * axis, -1, keepdims=True))
             cut, beam = math.radians(L.cutoff), math.radians(L.beam)
             f = (theta <= cut).astype(float) if cut == beam else np.clip((cut - theta) / (cut - beam), 0, 1)
             I = np.asarray(L.intensity) * f
@@ -69,7 +77,7 @@ def incident(scene, p):
             N = q.shape[0]
             for qj in q:
                 v = qj - p
-                d = np.linalg.norm(v, axis=-1, keepdims=True)
+                d = distance(v)
                 s = v / d
                 cos_e = np.sum(np.asarray(L.normal) * -s, -1, keepdims=True)
                 Lr = np.asarray(L.radiance)
@@ -130,7 +138,10 @@ def shade(scene, triangle, shading="phong", model="physical"):
     out = np.zeros(triangle.shape + (3,))
     if shading == "phong":
         p = eye + dist[:, None] * d[mask]
-        n = unit(np.sum(lam * N[f], 1))
+        n = np.sum(lam * N[f], 1)
+        # an interpolated normal of zero length (vertex normals that cancel) falls back to the
+        # face normal, as in the renderer
+        n = np.where(np.linalg.norm(n, axis=-1, keepdims=True) > 1e-12, unit(n), ng)
         terms = reflect(scene, p, n, ng, -d[mask], material_arrays(scene, geo, obj), model)
     elif shading == "gouraud":
         vobj = np.repeat(np.arange(len(geo.meshes)), [m.positions.shape[0] for m in geo.meshes])

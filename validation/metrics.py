@@ -273,13 +273,23 @@ def ciede2000(img, ref, exposure: float | None = None) -> tuple[float, float, np
 _XMAX: list[float] = []
 
 
+def _flip_module():
+    """flip_evaluator, imported with OpenMP's threads told to sleep when idle (OMP_WAIT_POLICY =
+    passive, unless set): with the default busy-waiting, a machine whose cores are busy with other
+    work makes FLIP several times slower (0.2 s -> 1-2.7 s per 128 x 128 image measured here, on 2
+    busy cores; 0.4 s passive). libgomp reads the variable when it loads, at the first import."""
+    import os
+    os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+    import flip_evaluator
+    return flip_evaluator
+
+
 def _flip_xmax() -> float:
     """FLIP's tone-mapper constant x_max: it sets start exposure = log2(x_max / Y_max).
 
     Read back from FLIP itself on a 1x1 white image (Y_max = 1), so it follows the library."""
     if not _XMAX:
-        import flip_evaluator
-
+        flip_evaluator = _flip_module()
         one = np.ones((1, 1, 3), np.float32)
         _, _, p = flip_evaluator.evaluate(one, one, "HDR", applyMagma=False, computeMeanError=False)
         _XMAX.append(2.0 ** float(p["startExposure"]) * float(luminance(one).max()))
@@ -315,8 +325,7 @@ def _flip(img, ref) -> tuple[float, np.ndarray, dict]:
         source = "image"
     else:
         source = "reference"
-    import flip_evaluator
-
+    flip_evaluator = _flip_module()
     fmap, _, used = flip_evaluator.evaluate(
         ref, img, "HDR", applyMagma=False, computeMeanError=False, parameters=params
     )
@@ -485,7 +494,7 @@ def _summarise(mask, rel_se, se, de, fmap, z) -> dict:
         "rmse": None if mse is None else math.sqrt(mse),
         "ciede2000_mean": _masked_mean(de, mask),
         "ciede2000_p95": _masked_percentile(de, mask, 95),
-        "flip_mean": _masked_mean(fmap, mask),
+        "flip_mean": None if fmap is None else _masked_mean(fmap, mask),
     }
     if z is not None:
         r["z_mean"] = _masked_mean(z, mask)
@@ -496,7 +505,7 @@ def _summarise(mask, rel_se, se, de, fmap, z) -> dict:
 
 
 def compare(img, ref, stderr=None, buffers: Mapping[str, np.ndarray] | None = None,
-            eps: float = REL_MSE_EPS) -> tuple[dict, dict[str, np.ndarray]]:
+            eps: float = REL_MSE_EPS, flip: bool = True) -> tuple[dict, dict[str, np.ndarray]]:
     """All metrics of ``img`` against ``ref``: returns (summary, maps).
 
     summary (JSON-serialisable; floats, ints, None, never NaN):
@@ -509,6 +518,8 @@ def compare(img, ref, stderr=None, buffers: Mapping[str, np.ndarray] | None = No
     maps (full resolution, for false-colour images): "rel_se" (H, W) float32 relative squared error
     averaged over channels (capped at the float32 maximum), "abs_err" (H, W, 3) float32 |img - ref|, "ciede2000", "flip" (H, W)
     float32, "z" (if stderr), and with buffers "region" (H, W) int8, the index into REGIONS.
+    flip=False skips HDR-FLIP (the slowest metric: ~25 exposures when much of the reference is
+    black): "flip_mean" is then None everywhere, "flip_exposure" None and maps has no "flip".
     """
     img, ref = _as_pair(img, ref)
     h, w = img.shape[:2]
@@ -516,7 +527,7 @@ def compare(img, ref, stderr=None, buffers: Mapping[str, np.ndarray] | None = No
     se = _se_map(img, ref)
     k = ciede2000_exposure(ref, img)
     _, _, de = ciede2000(img, ref, exposure=k)
-    _, fmap, finfo = _flip(img, ref)
+    fmap, finfo = _flip(img, ref)[1:] if flip else (None, None)
     z = None if stderr is None else zscore(img, ref, stderr)
 
     summary = _summarise(None, rel_se, se, de, fmap, z)
@@ -527,8 +538,9 @@ def compare(img, ref, stderr=None, buffers: Mapping[str, np.ndarray] | None = No
         "rel_se": np.minimum(rel_se, _F32_MAX).astype(np.float32),
         "abs_err": np.abs(img - ref),
         "ciede2000": de,
-        "flip": fmap,
     }
+    if fmap is not None:
+        maps["flip"] = fmap
     if z is not None:
         maps["z"] = z
     if buffers is not None:

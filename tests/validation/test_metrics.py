@@ -344,3 +344,14 @@ def test_module_does_not_import_mitsuba_or_drjit():
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_compare_without_flip_skips_it_and_keeps_the_rest():
+    rng = np.random.default_rng(3)
+    ref = rng.uniform(0.1, 1.0, (12, 10, 3)).astype(np.float32)
+    img = (ref * 1.05).astype(np.float32)
+    full, fmaps = M.compare(img, ref)
+    fast, maps = M.compare(img, ref, flip=False)
+    assert fast["flip_mean"] is None and fast["flip_exposure"] is None and "flip" not in maps and "flip" in fmaps
+    for key in ("rel_mse", "rmse", "ciede2000_mean", "ciede2000_p95"):
+        assert fast[key] == full[key]
