@@ -50,7 +50,9 @@ Which tests must pass (``must_pass`` = "auto"): step 3's, when every material is
 (neither simulated nor possible: one convex object), no area light, an ambient term that is
 exact (no [ambient], or ks = 0 and ka = kd everywhere), and no step in the shading inside a
 surface (a Phong exponent of 0, a spot light with beam = cutoff), where a k x k box filter does
-not converge to the pixel integral; the ambient row's when ka La is exact. "all" requires every test, "none" none. A test not required is still run and reported.
+not converge to the pixel integral, and a reference that Mitsuba's float32 arithmetic can
+compute (validation.stability.reference_limits: not a tiny scene, one far from the origin, a
+spot cone narrower than float32 resolves); the ambient row's when ka La is exact. "all" requires every test, "none" none. A test not required is still run and reported.
 """
 from __future__ import annotations
 
@@ -321,6 +323,18 @@ def _steps_in_shading(scene: Scene, mats, effects: fx.Effects) -> str:
     return " and ".join(why)
 
 
+def _reference_limits(scene: Scene) -> list[str]:
+    """Where Mitsuba's own float32 arithmetic makes the reference untrustworthy (a tiny scene,
+    one far from the origin, a spot cone narrower than float32 acos resolves):
+    validation.stability.reference_limits' rows that carry a note."""
+    from validation import stability
+    try:
+        rows = stability.reference_limits(scene)
+    except Exception:  # noqa: BLE001 - a check that cannot run leaves the rule as it is
+        return []
+    return [f"the reference's precision: {r.note}" for r in rows if r.note]
+
+
 def required_tests(scene: Scene, effects: fx.Effects, mode: str = "auto") -> dict[str, tuple[bool, str]]:
     """{"brdf" | "agreement" | "ambient": (must pass, why)} (rules of the module docstring)."""
     if mode not in MUST_PASS_MODES:
@@ -348,6 +362,7 @@ def required_tests(scene: Scene, effects: fx.Effects, mode: str = "auto") -> dic
     occluded = inferred.shadows
     if effects.ambient and not (exact_ambient and not occluded):
         approx.append("ka La is exact only for an unoccluded Lambertian surface with ka = kd")
+    approx += _reference_limits(scene)
     agreement = (not approx, "no native approximation of light: native Phong must agree within noise"
                  if not approx else "not required: " + "; ".join(approx))
     amb_ok = exact_ambient and not occluded

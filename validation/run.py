@@ -251,14 +251,29 @@ def command(args) -> int:
             status = 1 if any(e["verdict"] == "fail" for e in entries) else 0
             for e in entries:
                 report.attach_sweep(e, outdir)
+            refused = _refused(args.scenes)
+            status = 1 if status or any(not r["passed"] for r in refused) else 0
             doc = report.document(entries, _settings_dict(settings), _command_line(args),
                                   time.perf_counter() - t0, status)
+            if refused:
+                doc["refused"] = report.finite(refused)
             report.write_report(doc, staging.root)
             staging.commit()
     for msg in dict.fromkeys(str(w.message) for w in caught):
         print(f"phong-validate: warning: {msg}", file=sys.stderr)
     print_summary(doc, outdir)
     return status
+
+
+def _refused(paths) -> list[dict]:
+    """The scenes of FOLDER/refused/ for every folder given: each must be refused by the loader
+    with one line that names the file and the key (validation.stability.check_refused)."""
+    from validation import stability
+    out = []
+    for p in map(Path, paths):
+        if p.is_dir() and (p / "refused").is_dir():
+            out += stability.refused_cases(p)
+    return out
 
 
 def _command_line(args) -> list[str]:

@@ -184,3 +184,31 @@ def test_refused_folder():
     rows = stability.refused_cases(Path(__file__).resolve().parents[2] / "scenes" / "hard")
     assert len(rows) >= 4 and all(r["passed"] for r in rows)
     assert all(r["checks"][0]["note"] for r in rows)
+
+
+def test_run_of_a_folder_checks_its_refused_scenes(tmp_path):
+    """`phong-validate run FOLDER` also checks FOLDER/refused/*.toml: each must be refused with one
+    line naming the file and the key; the index lists them in its stability section."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    from validation import cli
+    folder = tmp_path / "cases"
+    (folder / "refused").mkdir(parents=True)
+    shutil.copy(Path(__file__).parent / "scenes" / "tiny-glossy.toml", folder / "tiny-glossy.toml")
+    text = (folder / "tiny-glossy.toml").read_text()
+    (folder / "refused" / "bad-fov.toml").write_text(text.replace("[camera]", "[camera]\nfov = 0", 1)
+                                                     if "fov" not in text else text.replace("fov = ", "fov = -", 1))
+    out = tmp_path / "out"
+    assert cli.main(["run", str(folder), "-o", str(out), "--spp", "16", "--supersample", "2",
+                     "--timing-runs", "1"]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert [r["scene"] for r in doc["refused"]] == ["bad-fov"]
+    assert doc["refused"][0]["passed"] is True and "camera.fov" in doc["refused"][0]["checks"][0]["note"]
+    page = (out / "index.html").read_text()
+    assert 'id="stability"' in page and "bad-fov" in page
+    # a scene in refused/ that the loader accepts fails the run
+    (folder / "refused" / "accepted.toml").write_text(text)
+    assert cli.main(["run", str(folder), "-o", str(out), "--spp", "16", "--supersample", "2",
+                     "--timing-runs", "1"]) == 1
