@@ -115,11 +115,6 @@ def _upload(t, scene: Scene, geo: geometry.SceneGeometry, effects: fx.Effects, a
     )
 
 
-def _numpy3(v, H, W, k):
-    """Array3f in block layout -> (H, W, k*k, 3) numpy."""
-    return np.stack([np.asarray(v.x), np.asarray(v.y), np.asarray(v.z)], -1).reshape(H, W, k * k, 3)
-
-
 class Renderer:
     """A scene uploaded to a Dr.Jit backend, ready to render frames."""
 
@@ -214,23 +209,34 @@ class Renderer:
 
 
 def _buffers(terms, surf, vis, view, H, W, k):
+    """The harness's per-pixel buffers: box-filtered terms (reduced on the device), the centre
+    sample's object, triangle, depth and normal, and the silhouette mask."""
+    t = backend.types_for(vis_backend(surf))
     kk = k * k
-    valid = np.asarray(surf.valid).reshape(H, W, kk)
-    out = {name: _numpy3(term, H, W, k).mean(2).astype(np.float32)
+
+    def mean(x):  # a Float per sample -> (H, W) numpy of the pixel means
+        return np.asarray(dr.block_sum(x, kk) * (1.0 / kk) if kk > 1 else x).reshape(H, W)
+
+    out = {name: np.stack([mean(term.x), mean(term.y), mean(term.z)], -1).astype(np.float32)
            for name, term in zip(("ambient", "diffuse", "specular"), terms)}
-    out["n_dot_s"] = np.asarray(terms[3]).reshape(H, W, kk).mean(2).astype(np.float32)
-    out["shadow"] = np.asarray(terms[4]).reshape(H, W, kk).mean(2).astype(np.float32)
-    obj = np.where(valid, np.asarray(surf.obj).reshape(H, W, kk).astype(np.int32), -1)
-    tri = np.where(valid, np.asarray(surf.tri).reshape(H, W, kk).astype(np.int64), -1)
-    centre = (k // 2) * k + k // 2
-    out["object"] = obj[:, :, centre]
-    out["triangle"] = tri[:, :, centre].astype(np.int32)
-    keys = np.asarray(vis.keys).reshape(H, W, kk)
-    depth = (keys >> np.uint64(32)).astype(np.uint32).view(np.float32)
-    out["depth"] = np.where(valid[:, :, centre], depth[:, :, centre], np.inf).astype(np.float32)
-    out["normal"] = _numpy3(surf.n, H, W, k)[:, :, centre].astype(np.float32)
+    out["n_dot_s"] = mean(terms[3]).astype(np.float32)
+    out["shadow"] = mean(terms[4]).astype(np.float32)
+    obj = np.asarray(dr.select(surf.valid, t.Int32(surf.obj), -1)).reshape(H, W, kk)
+    centre = dr.arange(t.UInt32, H * W) * kk + ((k // 2) * k + k // 2)
+    c = lambda x, T: dr.gather(T, x, centre)  # noqa: E731
+    valid = np.asarray(c(surf.valid, t.Bool)).reshape(H, W)
+    out["object"] = obj[:, :, (k // 2) * k + k // 2].copy()
+    out["triangle"] = np.where(valid, np.asarray(c(surf.tri, t.UInt32)).reshape(H, W).astype(np.int64), -1).astype(np.int32)
+    depth = dr.reinterpret_array(t.Float, t.UInt32(c(vis.keys, t.UInt64) >> 32))
+    out["depth"] = np.where(valid, np.asarray(depth).reshape(H, W), np.inf).astype(np.float32)
+    n = c(surf.n, t.Array3f)
+    out["normal"] = np.stack([np.asarray(n.x), np.asarray(n.y), np.asarray(n.z)], -1).reshape(H, W, 3).astype(np.float32)
     out["silhouette"] = silhouette(obj, H, W, k)
     return out
+
+
+def vis_backend(surf) -> str:
+    return "cuda" if "cuda" in type(surf.valid).__module__ else "llvm"
 
 
 def silhouette(obj, H, W, k):

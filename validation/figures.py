@@ -101,7 +101,10 @@ def ladder_chart(path: Path, rungs: list[dict]) -> None:
     floor = 1e-8
     raw = [((r["vs_base"] or {}).get("rel_mse"), r["vs_truth"]["rel_mse"]) for r in rows]
     top = max([v for pair in raw for v in pair if v] + [1e-6]) * 30
-    fig, ax = plt.subplots(figsize=(7.2, 0.46 * len(rows) + 1.3), dpi=110)
+    height = 0.46 * len(rows) + 1.3
+    fig, ax = plt.subplots(figsize=(7.2, height), dpi=110)
+    # a fixed layout (tight_layout measures every text: 0.3 s a chart, most of a warm scene's)
+    fig.subplots_adjust(left=0.25, right=0.97, bottom=0.62 / height, top=1 - 0.5 / height)
     y = np.arange(len(rows))
     for off, idx, colour, name in ((-0.19, 0, "#4c78a8", "the step's own gap (vs its base)"),
                                    (0.19, 1, "#f58518", "the gap so far (vs the truth)")):
@@ -118,6 +121,5 @@ def ladder_chart(path: Path, rungs: list[dict]) -> None:
     ax.grid(axis="x", which="major", alpha=0.3)
     ax.spines[["top", "right"]].set_visible(False)
     ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=8, frameon=False)
-    fig.tight_layout()
     _atomic(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
     plt.close(fig)
