@@ -44,8 +44,13 @@ test: setup
 render: setup
 	$(BIN)/phong render $(SCENES) -o $(OUT)
 
+# the sweeps first: the run's scene pages include them
+SWEEPS ?= scenes/showcase-facets.toml scenes/sphere-point.toml scenes/area-disk.toml
+REPORT ?= reports/latest
+
 report: setup
-	$(BIN)/phong-validate run $(SCENES) -o reports/latest
+	$(BIN)/phong-validate sweep $(SWEEPS) -o $(REPORT) --runs 3
+	$(BIN)/phong-validate run $(SCENES) -o $(REPORT)
 
 bench: setup
 	$(BIN)/phong-validate bench
