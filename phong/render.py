@@ -18,6 +18,8 @@ from . import shading as shade
 from .materials import phong_params
 from .scene import AreaLight, Scene, SpotLight
 
+FLOAT32_MAX = 3.4028234e38
+
 BUFFER_NAMES = ("ambient", "diffuse", "specular", "n_dot_s", "shadow", "silhouette", "object",
                 "triangle", "depth", "normal")
 
@@ -185,7 +187,8 @@ class Renderer:
             else:
                 raise ValueError(f"unknown shading {shading!r}; expected flat, gouraud or phong")
             color = terms[0] + terms[1] + terms[2]
-            color = dr.select(dr.isfinite(color), dr.maximum(color, 0.0), 0.0)
+            # never NaN or Inf in an image: NaN (a bug upstream) is 0, an overflow saturates
+            color = dr.select(dr.isnan(color), 0.0, dr.clip(color, 0.0, FLOAT32_MAX))
             if k > 1:
                 inv = 1.0 / (k * k)
                 color = t.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))

@@ -572,6 +572,29 @@ def _light(r: _Reader) -> Light:
     return light
 
 
+MAX_LENGTH = 1e12  # metres: squared, a length must stay far inside float32's range (3.4e38)
+
+
+def _check_lengths(scene: Scene, file) -> None:
+    """Positions and sizes beyond MAX_LENGTH would overflow float32 arithmetic (d^2, cross
+    products) in the renderers: refuse them, naming the key."""
+    def check(key, values):
+        for v in values if isinstance(values, (tuple, list)) else (values,):
+            if abs(v) > MAX_LENGTH:
+                raise SceneError(file, key, f"expected a length within {MAX_LENGTH:g} m, got {v:g}")
+    c = scene.camera
+    check("camera.eye", c.eye), check("camera.target", c.target)
+    for i, o in enumerate(scene.objects):
+        for name in ("center", "radius", "size", "height", "major_radius", "minor_radius"):
+            check(f"object[{i}].{name}", getattr(o, name))
+        check(f"object[{i}].transform.translate", o.transform.translate)
+        check(f"object[{i}].transform.scale", o.transform.scale)
+    for i, light in enumerate(scene.lights):
+        for name in ("position", "target", "center", "size", "radius"):
+            if hasattr(light, name):
+                check(f"light[{i}].{name}", getattr(light, name))
+
+
 def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     """Build a Scene from an already-parsed TOML document (``file`` is only used in messages)."""
     r = _Reader(file, data, "")
@@ -601,9 +624,11 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
         ambient = Ambient(ar.color("radiance", required=True))
         ar.done()
     r.done()
-    return Scene(name=name, description=description, camera=camera, materials=tuple(materials.values()),
-                 objects=objects, lights=lights, ambient=ambient, render=render, reference=reference,
-                 effects=effects, shadows=shadows, path=Path(file) if file else None)
+    scene = Scene(name=name, description=description, camera=camera, materials=tuple(materials.values()),
+                  objects=objects, lights=lights, ambient=ambient, render=render, reference=reference,
+                  effects=effects, shadows=shadows, path=Path(file) if file else None)
+    _check_lengths(scene, file)
+    return scene
 
 
 def load_scene(path: str | Path) -> Scene:

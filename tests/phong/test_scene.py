@@ -416,3 +416,31 @@ def test_missing_mesh_names_object_index(write_scene):
     with pytest.raises(phong.SceneError) as info:
         phong.load_scene(path)
     assert str(info.value) == f"{path}: object[1].file: mesh file not found: {Path(path).parent}/meshes/nope.ply"
+
+
+@pytest.mark.parametrize("key, toml_key, value", [
+    ("object[0].radius", "radius", "1e20"),
+    ("camera.eye", None, None),
+])
+def test_lengths_beyond_float32_reach_are_refused(tmp_path, key, toml_key, value):
+    """A radius of 1e20 m squared overflows float32 (Gouraud turned NaN): the loader refuses
+    lengths beyond phong.scene.MAX_LENGTH, naming the key."""
+    text = """
+[camera]
+eye = [0, 0, 4]
+[[material]]
+name = "m"
+[[object]]
+shape = "sphere"
+radius = 1
+material = "m"
+"""
+    if toml_key:
+        text = text.replace("radius = 1", f"{toml_key} = {value}")
+    else:
+        text = text.replace("eye = [0, 0, 4]", "eye = [0, 0, 4e13]")
+    f = tmp_path / "far.toml"
+    f.write_text(text)
+    with pytest.raises(phong.SceneError) as e:
+        phong.load_scene(f)
+    assert e.value.key == key and "within 1e+12 m" in str(e.value)

@@ -1,5 +1,6 @@
 """Native shadow maps against Mitsuba, which traces exact visibility: on a sphere over a plane, per
-light type, the shadow boundary is within two pixels at default settings."""
+light type, the shadow boundary is within two pixels at default settings (for the area light: the
+contour where half the light is blocked, the native side from its 36 sample maps)."""
 from __future__ import annotations
 
 import dataclasses
@@ -41,6 +42,8 @@ LIGHTS = {
     "point": 'type = "point"\nposition = [1.2, 3, 0.8]\nintensity = 15',
     "spot": 'type = "spot"\nposition = [1.2, 3, 0.8]\ntarget = [0, 0, 0]\ncutoff = 40\nintensity = 15',
     "directional": 'type = "directional"\ndirection = [-0.5, -1, -0.3]\nirradiance = 2',
+    "area": 'type = "area"\ncenter = [1.2, 3, 0.8]\nnormal = [-0.4, -1, -0.3]\nsize = [0.5, 0.5]\n'
+            'radiance = 30\nsamples = 36',
 }
 
 
@@ -56,7 +59,7 @@ def mitsuba_shadow(scene, spp=64):
     return (ratio < 0.5) & (lit > 1e-4)
 
 
-@pytest.mark.parametrize("light", ["point", "spot", "directional"])
+@pytest.mark.parametrize("light", ["point", "spot", "directional", "area"])
 def test_shadow_boundary_matches_mitsuba_within_two_pixels(light):
     scene = phong.parse_scene(tomllib.loads(SCENE.format(light=LIGHTS[light])), "shadow-vs-mitsuba.toml")
     f = phong.render(scene, buffers=True, supersample=1)
