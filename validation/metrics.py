@@ -414,8 +414,9 @@ def regions(buffers: Mapping[str, np.ndarray], shape: tuple[int, int] | None = N
 
     A pixel goes to the first region of this priority order whose test it passes:
 
-    1. ``background``: object == -1 (needs "object"; reported, but not counted as foreground).
-    2. ``silhouette``: the pixel's footprint holds more than one object or the background.
+    1. ``silhouette``: the pixel's footprint holds more than one object or the background (first,
+       so a pixel that an object covers in part is a silhouette even where its centre misses);
+    2. ``background``: object == -1 (needs "object"; reported, but not counted as foreground).
     3. ``unlit``: shadow > 0.5, or Y(diffuse + specular) <= 1e-3 * level (no direct light), where
        level = 99th percentile over foreground pixels of Y(ambient + diffuse + specular).
     4. ``highlight``: Y(specular) > Y(diffuse) and Y(specular) > 1e-2 * level.
@@ -449,11 +450,11 @@ def regions(buffers: Mapping[str, np.ndarray], shape: tuple[int, int] | None = N
         out[name] = m
         free[m] = False
 
+    if "silhouette" in got:
+        take("silhouette", got["silhouette"].astype(bool))
     if "object" in got:
         take("background", got["object"] == -1)
     fg = ~out["background"] if "background" in out else np.ones(shp, bool)
-    if "silhouette" in got:
-        take("silhouette", got["silhouette"].astype(bool))
 
     y = {k: luminance(got[k]) for k in ("ambient", "diffuse", "specular") if k in got}
     total = sum(y.values()) if y else None

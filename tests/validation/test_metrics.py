@@ -355,3 +355,16 @@ def test_compare_without_flip_skips_it_and_keeps_the_rest():
     assert fast["flip_mean"] is None and fast["flip_exposure"] is None and "flip" not in maps and "flip" in fmaps
     for key in ("rel_mse", "rmse", "ciede2000_mean", "ciede2000_p95"):
         assert fast[key] == full[key]
+
+
+def test_a_partly_covered_pixel_is_silhouette_not_background():
+    """A pixel whose centre sample misses the object but whose footprint holds part of it is a
+    silhouette: background is only what no object touches."""
+    obj = np.full((4, 4), -1, np.int32)
+    obj[1:3, 1:3] = 0
+    sil = np.zeros((4, 4), bool)
+    sil[0, 1] = True                      # centre misses (object -1), footprint partly covered
+    sil[1, 1] = True
+    r = metrics.regions({"object": obj, "silhouette": sil})
+    assert r["silhouette"][0, 1] and not r["background"][0, 1]
+    assert r["background"].sum() == 16 - 4 - 1
