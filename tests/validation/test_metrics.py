@@ -365,6 +365,6 @@ def test_a_partly_covered_pixel_is_silhouette_not_background():
     sil = np.zeros((4, 4), bool)
     sil[0, 1] = True                      # centre misses (object -1), footprint partly covered
     sil[1, 1] = True
-    r = metrics.regions({"object": obj, "silhouette": sil})
+    r = M.regions({"object": obj, "silhouette": sil})
     assert r["silhouette"][0, 1] and not r["background"][0, 1]
     assert r["background"].sum() == 16 - 4 - 1
