@@ -82,6 +82,7 @@ QUICK = Settings(size=96, frames=3, warmup=1, pause=0.002, meshes=("icosphere-2"
                  scaling_meshes=("icosphere-0", "icosphere-1", "icosphere-2", "icosphere-3", "icosphere-4"),
                  quick=True)
 
+from validation import report  # noqa: E402
 from validation.llvmpipe import EGL_HINT, MODERNGL_HINT, BenchError, _one_line  # noqa: E402,F401 - re-exported
 
 
@@ -400,7 +401,7 @@ def run_bench(settings: Settings, progress=None) -> dict:
                                          "frame, `pause` seconds idle before each frame"}},
         "environment": {"llvmpipe": gl_info, "drjit": dr.__version__, "drjit_threads": int(dr.thread_count()),
                         "phong": phong.__version__, "python": platform.python_version(),
-                        "machine": platform.machine(), "cpus": os.cpu_count(), "processor": _cpu_name()},
+                        "machine": platform.machine(), "cpus": os.cpu_count(), "processor": report.cpu_name() or "?"},
         "ratios": ratios,
         "cases": cases,
         "scaling": scaling,
@@ -413,17 +414,6 @@ def run_bench(settings: Settings, progress=None) -> dict:
                         "note": "the first frame of a shading after phong.Renderer(scene): tracing plus kernel "
                                 "compilation, or the load from Dr.Jit's kernel cache when it is warm"},
     }
-
-
-def _cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "?"
 
 
 # --------------------------------------------------------------------------- output

@@ -91,7 +91,8 @@ def _write_text(path: Path, text: str) -> None:
 
 # --------------------------------------------------------------------------- environment
 
-def _cpu_name() -> str:
+def cpu_name() -> str:
+    """The processor's model name (Linux /proc/cpuinfo), else platform.processor()."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
@@ -116,7 +117,7 @@ def environment() -> dict:
     return {"versions": {"phong": phong.__version__, "validation": validation.__version__,
                          "mitsuba": mi.__version__, "drjit": dr.__version__, "numpy": np.__version__,
                          "python": platform.python_version()},
-            "machine": {"platform": platform.platform(), "machine": platform.machine(), "processor": _cpu_name(),
+            "machine": {"platform": platform.platform(), "machine": platform.machine(), "processor": cpu_name(),
                         "cpu_count": os.cpu_count() or 0, "drjit_threads": threads}}
 
 
