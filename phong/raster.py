@@ -30,7 +30,7 @@ index = (j W + i) k^2 + b k + a for sample (a, b) of pixel (i, j), so a box filt
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import drjit as dr
 import numpy as np
@@ -49,7 +49,6 @@ class Visibility:
     fragments: int = 0
     triangles: int = 0      # screen triangles after clipping and culling
     clipped: int = 0        # input triangles cut by the near plane
-    timings: dict = field(default_factory=dict)
     counts: object = None   # UInt32 fragments per sample, when asked for (tests)
 
     @property

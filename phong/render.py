@@ -50,6 +50,7 @@ class DeviceLight:
     x: tuple | None = None       # eye-relative position
     axis: tuple | None = None    # spot axis
     q: object = None             # area samples, Array3f, eye-relative
+    q_host: object = None        # the same, numpy float64 (the shadow maps' origins)
     n: int = 0
     shadow: object = None        # shadows.ShadowMap, when the scene calls for shadows
 
@@ -70,6 +71,7 @@ class DeviceScene:
     effects: fx.Effects
     cull: object
     uniform: object = None       # the one PhongParams every object shares, or None
+    bounds: tuple = ()           # (lo, hi): the eye-relative bounding box, numpy (shadow maps)
 
 
 @dataclass
@@ -95,7 +97,7 @@ def _upload(t, scene: Scene, geo: geometry.SceneGeometry, effects: fx.Effects, a
     for h in scene.lights:
         if isinstance(h, AreaLight):
             q = L.area_samples(h, eye, area_samples)
-            lights.append(DeviceLight(h, q=a3(q), n=q.shape[0]))
+            lights.append(DeviceLight(h, q=a3(q), q_host=q, n=q.shape[0]))
         elif isinstance(h, SpotLight):
             axis = np.subtract(h.target, h.position)
             lights.append(DeviceLight(h, x=tuple(np.subtract(h.position, eye)), axis=tuple(axis / np.linalg.norm(axis))))
@@ -114,6 +116,7 @@ def _upload(t, scene: Scene, geo: geometry.SceneGeometry, effects: fx.Effects, a
         lights=lights, ambient=tuple(scene.ambient.radiance) if scene.ambient else (0.0, 0.0, 0.0),
         effects=effects, cull=t.Bool(closed[geo.face_object]) if closed.any() else None,
         uniform=params[0] if all(p == params[0] for p in params) else None,
+        bounds=(rel.min(0), rel.max(0)),
     )
 
 
@@ -167,7 +170,7 @@ class Renderer:
             light.shadow = None
         if self.effects.shadows and dev.lights:
             with timer("shadows"):
-                maps = shadows.build_all(t, dev, s, self.geometry, self.shadow_settings)
+                maps = shadows.build_all(t, dev, self.shadow_settings)
                 for light, sm in zip(dev.lights, maps):
                     light.shadow = sm
         vis = raster.rasterize(t, view, k, dev.positions, dev.faces, self._cull_mask(view), timer)
@@ -207,14 +210,13 @@ class Renderer:
                            shading=shading, model=model, supersample=k, width=W, height=H,
                            backend=t.name, effects=self.effects.as_dict()))
         if buffers:
-            frame.buffers = _buffers(terms, surf, vis, view, H, W, k)
+            frame.buffers = _buffers(t, terms, surf, vis, H, W, k)
         return frame
 
 
-def _buffers(terms, surf, vis, view, H, W, k):
+def _buffers(t, terms, surf, vis, H, W, k):
     """The harness's per-pixel buffers: box-filtered terms (reduced on the device), the centre
     sample's object, triangle, depth and normal, and the silhouette mask."""
-    t = backend.types_for(vis_backend(surf))
     kk = k * k
 
     def mean(x):  # a Float per sample -> (H, W) numpy of the pixel means
@@ -236,10 +238,6 @@ def _buffers(terms, surf, vis, view, H, W, k):
     out["normal"] = np.stack([np.asarray(n.x), np.asarray(n.y), np.asarray(n.z)], -1).reshape(H, W, 3).astype(np.float32)
     out["silhouette"] = silhouette(obj, H, W, k)
     return out
-
-
-def vis_backend(surf) -> str:
-    return "cuda" if "cuda" in type(surf.valid).__module__ else "llvm"
 
 
 def silhouette(obj, H, W, k):

@@ -80,9 +80,9 @@ def _depth(t, views, positions, faces) -> object:
     return d
 
 
-def build(t, light, x_rel, scene_points, positions, faces, settings: ShadowSettings, area_q=None) -> ShadowMap:
-    """The shadow map(s) of one light; ``scene_points`` (eye-relative, numpy) bound the scene."""
-    lo, hi = scene_points.min(0), scene_points.max(0)
+def build(t, light, x_rel, bounds, positions, faces, settings: ShadowSettings, area_q=None) -> ShadowMap:
+    """The shadow map(s) of one light; ``bounds`` = (lo, hi), the scene's eye-relative box."""
+    lo, hi = bounds
     centre, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo) / 2), 1e-9)
     near = 1e-5 * radius
     R = settings.resolution
@@ -113,10 +113,6 @@ def build(t, light, x_rel, scene_points, positions, faces, settings: ShadowSetti
     return ShadowMap("cube", views, R, widen, False, _depth(t, views, positions, faces), settings)
 
 
-def _vec(t, v):
-    return t.Array3f(*map(float, v))
-
-
 def _cube_face(t, v):
     """Face index 0..5 (+x, -x, +y, -y, +z, -z) by the major axis of v."""
     ax, ay, az = dr.abs(v.x), dr.abs(v.y), dr.abs(v.z)
@@ -142,9 +138,9 @@ def visibility(t, sm: ShadowMap, p, origin, ng, s, sample=None):
             base = base + sample * (6 * R * R)
     else:
         f = sm.faces[0]
-        o = _vec(t, f.origin)
+        o = L._vec(t, f.origin)
         v = p - o
-        x, y, z = dr.dot(v, _vec(t, f.right)), dr.dot(v, _vec(t, f.up)), dr.dot(v, _vec(t, f.forward))
+        x, y, z = dr.dot(v, L._vec(t, f.right)), dr.dot(v, L._vec(t, f.up)), dr.dot(v, L._vec(t, f.forward))
         base = t.UInt32(0)
     if sm.ortho:
         X = (0.5 * R) * (1.0 + x * (1.0 / sm.tan))
@@ -175,22 +171,13 @@ def visibility(t, sm: ShadowMap, p, origin, ng, s, sample=None):
 
 def _select_face(t, face, c):
     """The face's right (c = 0), up (1) or forward (2) vector, by a select chain."""
-    out = _vec(t, CUBE[5][c])
+    out = L._vec(t, CUBE[5][c])
     for f in range(4, -1, -1):
-        out = dr.select(face == f, _vec(t, CUBE[f][c]), out)
+        out = dr.select(face == f, L._vec(t, CUBE[f][c]), out)
     return out
 
 
-def build_all(t, dev, scene, geo, settings: ShadowSettings) -> list:
-    """A ShadowMap per light of the scene (None for none), for DeviceScene.lights' order."""
-    eye = np.asarray(scene.camera.eye, dtype=np.float64)
-    pts = geo.positions - eye
-    maps = []
-    for dl in dev.lights:
-        h = dl.host
-        q = None
-        if isinstance(h, AreaLight):
-            q = L.area_samples(h, eye, dl.n)
-        x = np.asarray(dl.x) if dl.x is not None else None
-        maps.append(build(t, h, x, pts, dev.positions, dev.faces, settings, q))
-    return maps
+def build_all(t, dev, settings: ShadowSettings) -> list:
+    """A ShadowMap per light of the scene, in DeviceScene.lights' order."""
+    return [build(t, dl.host, np.asarray(dl.x) if dl.x is not None else None, dev.bounds, dev.positions,
+                  dev.faces, settings, dl.q_host) for dl in dev.lights]
