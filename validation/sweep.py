@@ -267,10 +267,11 @@ def sweep(scene: Scene, quick: bool = False, runs: int = 5, progress=None, cache
     lv = levels(scene, quick)
     fine, _ = apply(scene, Setting("phong", max(lv) if lv else None, 1, None, None))
     truth = render_reference(fine, spp=conv_spp)
-    native = []
+    native, images = [], []
     for i, st in enumerate(settings):
         step(1 + i, total, st.label())
         sec, comp, img = time_native(scene, st, runs)
+        images.append(img)                         # kept for the FLIP of the points the page shows
         native.append({"label": st.label(), **dataclasses.asdict(st), "seconds": sec, "compile": comp,
                        **score(img, truth.mean)})
     mitsuba = []
@@ -284,12 +285,11 @@ def sweep(scene: Scene, quick: bool = False, runs: int = 5, progress=None, cache
     quoted = {t["native"]["label"] for t in ans["targets"] if t["native"]}
     if "phong" in ans:
         quoted.add(ans["phong"]["label"])
+    from validation import metrics
     for i, p in enumerate(native):                       # FLIP where the page shows it
         p["pareto"] = i in front
         if p["pareto"] or p["label"] in quoted:
-            s, kw = apply(scene, Setting(p["shading"], p["level"], p["supersample"], p["area_samples"], p["shadow_size"]))
-            p["flip_mean"] = score(phong.Renderer(s, **kw).render(p["shading"], "physical", p["supersample"]).image,
-                                   truth.mean, flip=True)["flip_mean"]
+            p["flip_mean"] = metrics.flip(images[i], truth.mean)[0]
     step(total, total, "done")
     res = {"format": FORMAT, "scene": scene.name, "quick": quick, "runs": runs,
            "measured": time.strftime("%Y-%m-%d %H:%M:%S"), "cached": False,
