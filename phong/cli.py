@@ -56,7 +56,7 @@ def scene_files(paths) -> list[Path]:
     out = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(p.glob("*.toml"))
+            found = sorted(q for q in p.glob("*.toml") if q.is_file())
             if not found:
                 raise CliError(f"{p}: no *.toml scene files in this folder")
             out.extend(found)

@@ -68,22 +68,11 @@ def add_arguments(parser) -> None:
 # --------------------------------------------------------------------------- input
 
 def collect(paths) -> list[Path]:
-    """The scene files named: files as given, folders as their ``*.toml`` (sorted); CliError when
-    a path does not exist or a folder holds no scene."""
-    from validation.cli import CliError
-    files: list[Path] = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            found = sorted(q for q in p.glob("*.toml") if q.is_file())
-            if not found:
-                raise CliError(f"{p}: no *.toml scene files in this folder")
-            files += found
-        elif p.is_file():
-            files.append(p)
-        else:
-            raise CliError(f"{p}: no such file or folder")
+    """The scene files named (phong.cli.scene_files: folders as their ``*.toml``, sorted; CliError
+    when a path does not exist or a folder holds no scene), each once."""
+    from phong.cli import scene_files
     seen, out = set(), []
-    for f in files:
+    for f in scene_files(paths):
         key = f.resolve()
         if key not in seen:
             seen.add(key)
