@@ -32,7 +32,8 @@ from .scene import AreaLight, DirectionalLight, PointLight, SpotLight
 MIN_DISTANCE = 1e-7
 
 
-def _vec(t, v):
+def vec(t, v):
+    """A constant Array3f (a light's or a map face's vector, traced as literals)."""
     return t.Array3f(float(v[0]), float(v[1]), float(v[2]))
 
 
@@ -44,8 +45,8 @@ def _towards(t, x, p):
 
 
 def point(t, light: PointLight, x_rel, p, model: str):
-    s, d = _towards(t, _vec(t, x_rel), p)
-    I = _vec(t, light.intensity)
+    s, d = _towards(t, vec(t, x_rel), p)
+    I = vec(t, light.intensity)
     E = I * dr.rcp(d * d) if model == "physical" else I
     return s, E, d
 
@@ -58,20 +59,20 @@ def spot_falloff(theta, cutoff: float, beam: float):
 
 
 def spot(t, light: SpotLight, x_rel, axis, p, model: str):
-    s, d = _towards(t, _vec(t, x_rel), p)
+    s, d = _towards(t, vec(t, x_rel), p)
     # theta = atan2(|a x -s|, a . -s): accurate at every angle; acos(a . -s) is not near the axis,
     # where float32 cos theta rounds to 1 for theta < 2.4e-4 rad (0.014 degrees)
-    a = _vec(t, axis)
+    a = vec(t, axis)
     theta = dr.atan2(dr.norm(dr.cross(a, -s)), dr.dot(a, -s))
     f = spot_falloff(theta, math.radians(light.cutoff), math.radians(light.beam))
-    I = _vec(t, light.intensity) * f
+    I = vec(t, light.intensity) * f
     E = I * dr.rcp(d * d) if model == "physical" else I
     return s, E, d
 
 
 def directional(t, light: DirectionalLight, p, model: str):
-    s = -_vec(t, light.direction)
-    return s, _vec(t, light.irradiance) + 0.0 * p.x, dr.inf + 0.0 * p.x
+    s = -vec(t, light.direction)
+    return s, vec(t, light.irradiance) + 0.0 * p.x, dr.inf + 0.0 * p.x
 
 
 def grid_shape(n: int) -> tuple[int, int]:
@@ -111,8 +112,8 @@ def area_samples(light: AreaLight, eye, samples: int | None = None) -> np.ndarra
 def area_sample(t, light: AreaLight, q, n_samples: int, p, model: str):
     """(s, E, d) of one sample point q (an Array3f, eye-relative)."""
     s, d = _towards(t, q, p)
-    cos_e = dr.dot(_vec(t, light.normal), -s)
-    L = _vec(t, light.radiance)
+    cos_e = dr.dot(vec(t, light.normal), -s)
+    L = vec(t, light.radiance)
     if model == "physical":
         E = L * (light.area / n_samples) * dr.maximum(cos_e, 0.0) * dr.rcp(d * d)
     else:

@@ -138,9 +138,9 @@ def visibility(t, sm: ShadowMap, p, origin, ng, s, sample=None):
             base = base + sample * (6 * R * R)
     else:
         f = sm.faces[0]
-        o = L._vec(t, f.origin)
+        o = L.vec(t, f.origin)
         v = p - o
-        x, y, z = dr.dot(v, L._vec(t, f.right)), dr.dot(v, L._vec(t, f.up)), dr.dot(v, L._vec(t, f.forward))
+        x, y, z = dr.dot(v, L.vec(t, f.right)), dr.dot(v, L.vec(t, f.up)), dr.dot(v, L.vec(t, f.forward))
         base = t.UInt32(0)
     if sm.ortho:
         X = (0.5 * R) * (1.0 + x * (1.0 / sm.tan))
@@ -171,9 +171,9 @@ def visibility(t, sm: ShadowMap, p, origin, ng, s, sample=None):
 
 def _select_face(t, face, c):
     """The face's right (c = 0), up (1) or forward (2) vector, by a select chain."""
-    out = L._vec(t, CUBE[5][c])
+    out = L.vec(t, CUBE[5][c])
     for f in range(4, -1, -1):
-        out = dr.select(face == f, L._vec(t, CUBE[f][c]), out)
+        out = dr.select(face == f, L.vec(t, CUBE[f][c]), out)
     return out
 
 
