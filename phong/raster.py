@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import drjit as dr
 import numpy as np
 
-from . import camera
+from . import camera, wide
 
 SNAP = 16.0      # sub-sample precision of vertex positions: 1/16 sample
 SPAN = 32        # samples per span: a fragment-pass lane walks at most this many
@@ -156,9 +156,10 @@ class Setup:
     spans: int
     fragments: int
     start: object = None    # exclusive prefix sum of nspans
+    wide: list = dataclasses.field(default_factory=list)   # wide.WideTriangle: not walked as spans
 
 
-def setup(jit, view, st: ScreenTriangles, cull=None, tile_triangles: int | None = None):
+def setup(jit, view, st: ScreenTriangles, cull=None, tile_triangles: int | None = None, max_wide: int = 0):
     """Bounding boxes, span counts and edge functions of the screen triangles.
 
     Vertices are snapped to 1/SNAP sample; with sample centres at (16 x + 8, 16 y + 8) every
@@ -168,7 +169,8 @@ def setup(jit, view, st: ScreenTriangles, cull=None, tile_triangles: int | None 
     ``cull`` (Bool per input triangle) marks triangles whose back faces may be skipped.
     ``tile_triangles``: rasterizing an atlas of views (:func:`rasterize_views`), triangle g
     belongs to tile g // tile_triangles, stacked vertically: its rows are offset and clamped
-    to that tile's."""
+    to that tile's. Up to ``max_wide`` wide triangles (wide.py) get no spans: the caller tests
+    them per sample."""
     W, H = view.width, view.height
     if tile_triangles is None:
         y_lo, y_hi, offset = 0.0, float(H - 1), 0.0
@@ -219,8 +221,15 @@ def setup(jit, view, st: ScreenTriangles, cull=None, tile_triangles: int | None 
     box = jit.UInt32(bw) * jit.UInt32(bh)
     out = Setup(jit.UInt32(x0), jit.UInt32(y0), jit.UInt32(bw), jit.UInt32(nseg), spans, C, A, B,
                 jit.Float(z00), jit.Float(zx), jit.Float(zy), dr.select(valid, st.tri, 0), 0, 0)
+    candidate = wide.candidates(dr.abs(area2) * (0.5 / SNAP ** 2), W * H) & valid if max_wide > 0 else None
     dr.eval(out.x0, out.y0, out.bw, out.nseg, out.C, out.A, out.B, out.z00, out.zx, out.zy,
-            out.tri, spans, box)
+            out.tri, spans, box, candidate)
+    if candidate is not None:
+        chosen = wide.choose(jit, candidate, max_wide)
+        dr.eval(chosen)
+        out.wide = wide.gather(jit, out, chosen)
+        if out.wide:
+            spans = out.nspans = dr.select(chosen, 0, spans)
     out.start = dr.prefix_sum(spans)
     counts = dr.sum(jit.UInt64(spans)), dr.sum(jit.UInt64(box))
     dr.eval(out.start, counts)
@@ -341,21 +350,42 @@ def fragment_pass(jit, view, s: Setup, keys, k: int, counts=None):
     return dr.minimum(keys, fix)  # left unevaluated: it fuses into whatever reads the buffer
 
 
-def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=False) -> Visibility:
-    """The visibility buffer of eye-relative ``positions`` (Array3f) and ``faces`` (3 x UInt32)."""
+def sample_grid(jit, view, k: int):
+    """(X, Y), UInt32: the integer sample coordinates of every entry of the visibility buffer,
+    in its block layout (module docstring)."""
+    W, H = view.width // k, view.height // k
+    s = dr.arange(jit.UInt32, W * H * k * k)
+    if k == 1:
+        return s % W, s // W
+    pix, sub = s // (k * k), s % (k * k)
+    return (pix % W) * k + sub % k, (pix // W) * k + sub // k
+
+
+def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=False,
+              max_wide: int = wide.MAX_WIDE) -> Visibility:
+    """The visibility buffer of eye-relative ``positions`` (Array3f) and ``faces`` (3 x UInt32).
+
+    Its keys are left unevaluated where wide triangles (wide.py) were tested per sample: they
+    fuse into the kernel that reads them. ``max_wide = 0`` walks every triangle as spans."""
     timer = timer or _NullTimer()
     with timer("vertex"):
         vc = camera.to_view(jit, view, positions)
         dr.eval(vc)
     with timer("setup"):
         st, clipped = clip(jit, view, vc, faces)
-        s = setup(jit, view, st, cull)
-    # a kernel fills the buffer on all cores (a memset of a fresh allocation runs on one)
-    keys = jit.UInt64(dr.arange(jit.UInt32, view.width * view.height)) | EMPTY
-    counts = dr.zeros(jit.UInt32, view.width * view.height) if count else None
+        s = setup(jit, view, st, cull, max_wide=max_wide)
+    n = view.width * view.height
+    counts = dr.zeros(jit.UInt32, n) if count else None
     with timer("fragments"):
         if s.spans:
+            # a kernel fills the buffer on all cores (a memset of a fresh allocation runs on one)
+            keys = jit.UInt64(dr.arange(jit.UInt32, n)) | EMPTY
             keys = fragment_pass(jit, view, s, keys, k, counts)
+        else:   # nothing to walk: no buffer, the constant "empty" everywhere
+            keys = dr.full(jit.UInt64, EMPTY, n)
+        if s.wide:
+            X, Y = sample_grid(jit, view, k)
+            keys, counts = wide.nearest(jit, view, s.wide, X, Y, keys, counts)
         if counts is not None:
             dr.eval(counts)
     vis = Visibility(keys, view.width // k, view.height // k, k, s.fragments, int(dr.width(s.start)), clipped)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import drjit as dr
 
-from . import lights, reflection, shadows
+from . import lights, raster, reflection, shadows
 from .scene import AreaLight, PointLight, SphereLight, SpotLight
 
 
@@ -62,12 +62,8 @@ def _normalize(v, fallback):
 def sample_rays(jit, view, k: int, unit: bool = True):
     """The ray direction of every sample (unit, or forward + u right + w up), in the visibility
     buffer's block layout."""
-    W, H = view.width // k, view.height // k
-    s = dr.arange(jit.UInt32, W * H * k * k)
-    pix, sub = (s // (k * k), s % (k * k)) if k > 1 else (s, jit.UInt32(0))
-    i, j = pix % W, pix // W
-    X = jit.Float(i * k + (sub % k)) + 0.5 if k > 1 else jit.Float(i) + 0.5
-    Y = jit.Float(j * k + (sub // k)) + 0.5 if k > 1 else jit.Float(j) + 0.5
+    Xi, Yi = raster.sample_grid(jit, view, k)
+    X, Y = jit.Float(Xi) + 0.5, jit.Float(Yi) + 0.5
     u = (2.0 / view.width * X - 1.0) * view.tan_x
     w = (1.0 - 2.0 / view.height * Y) * view.tan_y
     f, r, up = (jit.Array3f(*map(float, a)) for a in (view.forward, view.right, view.up))
