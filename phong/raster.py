@@ -53,6 +53,8 @@ class Visibility:
     triangles: int = 0      # screen triangles after clipping and culling
     clipped: int = 0        # input triangles cut by the near plane
     counts: object = None   # UInt32 fragments per sample, when asked for (tests)
+    wide: list = dataclasses.field(default_factory=list)   # wide.WideTriangle tested per sample
+    walked: bool = True     # whether any triangle was walked as spans (else every key is a wide one's)
 
     @property
     def samples(self) -> int:
@@ -389,7 +391,7 @@ def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=
         if counts is not None:
             dr.eval(counts)
     vis = Visibility(keys, view.width // k, view.height // k, k, s.fragments, int(dr.width(s.start)), clipped)
-    vis.counts = counts
+    vis.counts, vis.wide, vis.walked = counts, s.wide, s.spans > 0
     return vis
 
 

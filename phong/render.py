@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import drjit as dr
 import numpy as np
 
-from . import backend, camera, effects, geometry, lights, raster, shading, shadows
+from . import backend, camera, effects, geometry, lights, raster, shading, shadows, wide
 from .materials import FittedTable, material_params
 from .scene import MODEL_LOBE, PHONG_PARAMETERS, AreaLight, Scene, SphereLight, SpotLight
 
@@ -182,6 +182,7 @@ class Renderer:
         self._devices = {lobe: self.dev}
         self._cull_cache = {}
         self._shadow_maps = None     # (shadow settings they were built with, [ShadowMap per light])
+        self.max_wide = wide.MAX_WIDE  # wide triangles a frame tests per sample (0: all walked as spans)
 
     def drop_shadow_maps(self):
         """Forget the kept shadow maps: the next frame builds them again (to time a first frame)."""
@@ -251,9 +252,10 @@ class Renderer:
         timer = Timer()
         t_start = time.perf_counter()
         maps = self._shadows(timer)
-        vis = raster.rasterize(jit, view, k, dev.positions, dev.faces, self._cull_mask(view), timer)
+        vis = raster.rasterize(jit, view, k, dev.positions, dev.faces, self._cull_mask(view), timer,
+                               max_wide=self.max_wide)
         with timer("shade"):
-            surf, terms, color = _shade(jit, dev, view, vis.keys, k, shading, model)
+            surf, terms, color = _shade(jit, dev, view, vis, k, shading, model)
             if k > 1:
                 inv = 1.0 / (k * k)
                 color = jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
@@ -289,20 +291,19 @@ def _packed(jit, rgb):
     return dr.ravel(jit.module.Array4f(rgb.x, rgb.y, rgb.z, 0.0))
 
 
-def _unpacked(jit, packed, index, active):
-    q = dr.gather(jit.module.Array4f, packed, index, active)
+def _as_rgb(jit, q):
     return jit.Array3f(q.x, q.y, q.z)
 
 
-def _shade(jit, dev, view, keys, k: int, method: str, model: str):
-    """(surface, terms, radiance) of every sample of the visibility buffer ``keys``, shaded by
+def _shade(jit, dev, view, vis, k: int, method: str, model: str):
+    """(surface, terms, radiance) of every sample of the visibility buffer ``vis``, shaded by
     ``method`` (flat, gouraud or phong); the per-vertex and per-triangle passes run first, in
     kernels of their own. Lazy: only what the caller evaluates is computed. The radiance is the
     image's value (:func:`_radiance` of the terms); flat and Gouraud shading compute it once per
     triangle or vertex and gather it (flat: the same numbers; Gouraud: the vertices' sums
     interpolated, a third of the gathers, within a few float32 ulps of the sum of the
     interpolated terms)."""
-    surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False))
+    surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
     if method == "phong":
         terms = shading.phong(jit, dev, surf, model)
         return surf, terms, _radiance(terms)
@@ -310,14 +311,15 @@ def _shade(jit, dev, view, keys, k: int, method: str, model: str):
         vertex_terms = shading.gouraud_vertices(jit, dev, model)
         vertex_radiance = _packed(jit, _radiance(vertex_terms))
         dr.eval(vertex_terms, vertex_radiance)
-        c = [_unpacked(jit, vertex_radiance, i, surf.valid) for i in surf.idx]
+        c = [_as_rgb(jit, surf.at_vertex(jit.module.Array4f, vertex_radiance, i)) for i in range(3)]
         radiance = dr.minimum(c[0] * surf.lam[0] + c[1] * surf.lam[1] + c[2] * surf.lam[2], FLOAT32_MAX)
         return surf, shading.gouraud(jit, surf, vertex_terms), radiance
     if method == "flat":
         triangle_terms = shading.flat_triangles(jit, dev, model)
         triangle_radiance = _packed(jit, _radiance(triangle_terms))
         dr.eval(triangle_terms, triangle_radiance)
-        return surf, shading.flat(jit, surf, triangle_terms), _unpacked(jit, triangle_radiance, surf.tri, surf.valid)
+        return surf, shading.flat(jit, surf, triangle_terms), _as_rgb(jit, surf.at_triangle(jit.module.Array4f,
+                                                                                              triangle_radiance))
     raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
 
 

@@ -103,14 +103,25 @@ def triangle_planes(jit, positions, faces) -> Planes:
 
 class Surface:
     """What a visible sample sees: triangle, barycentrics, position, normals, object. ``d`` is
-    each sample's ray direction (any length)."""
+    each sample's ray direction (any length).
 
-    def __init__(self, jit, dev, keys, d):
+    Per-triangle and per-vertex data reach a sample through :meth:`at_triangle` and
+    :meth:`at_vertex`: a gather by its triangle, except that a sample won by a wide triangle
+    (``wide``: raster's wide.WideTriangle list) takes that triangle's value, fetched once per frame
+    into a width-1 array, by a select. When no triangle was walked (``walked`` False: every
+    visible sample is a wide triangle's), no sample gathers at all."""
+
+    def __init__(self, jit, dev, keys, d, wide=(), walked=True):
+        self.jit, self.walked = jit, walked
         self.valid = keys != 0xFFFF_FFFF_FFFF_FFFF
         self.tri = dr.select(self.valid, jit.UInt32(keys & 0xFFFFFFFF), 0)
+        self._wide = [w.tri for w in wide]
+        self._hit = [self.valid & (self.tri == t) for t in self._wide]
 
         pl = dev.planes
-        g = dr.gather(jit.module.ArrayXf, pl.record, self.tri, self.valid, shape=(RECORD, dr.width(self.tri)))
+        g = self.at_triangle(jit.module.ArrayXf, pl.record, shape=RECORD)
+        self._wide_idx = [[dr.reinterpret_array(jit.UInt32, dr.gather(jit.Float, pl.record, t * RECORD + (13 + c)))
+                           for c in range(3)] for t in self._wide]
 
         def vec(j):
             return jit.Array3f(g[j], g[j + 1], g[j + 2])
@@ -130,11 +141,34 @@ class Surface:
         self.lam = (1.0 - u - v, u, v)
         self.idx = idx
         self.ng = vec(10)
-        nv = [dr.gather(jit.module.Array4f, dev.normal_packets, i, self.valid) for i in idx]
+        nv = [self.at_vertex(jit.module.Array4f, dev.normal_packets, c) for c in range(3)]
         nv = [jit.Array3f(q.x, q.y, q.z) for q in nv]
         self.n = _normalize(nv[0] * self.lam[0] + nv[1] * self.lam[1] + nv[2] * self.lam[2], self.ng)
         self.b = -dr.normalize(d)
-        self.obj = dr.gather(jit.UInt32, dev.face_object, self.tri, self.valid)
+        self.obj = self.at_triangle(jit.UInt32, dev.face_object)
+
+    def _at(self, kind, source, index, wide_index, shape=None):
+        """``source`` (per triangle or per vertex) at each sample's ``index``; ``wide_index``:
+        the same for each wide triangle (width-1 UInt32, evaluated)."""
+        def gather(i, active):
+            if shape is None:
+                return dr.gather(kind, source, i, active)
+            return dr.gather(kind, source, i, active, shape=(shape, dr.width(i)))
+        fetched = [gather(i, True) for i in wide_index]
+        dr.eval(fetched)
+        # not walked: every visible sample is a wide triangle's, nothing to gather
+        out = gather(index, self.valid) if self.walked or not fetched else 0
+        for hit, value in zip(self._hit, fetched, strict=True):
+            out = dr.select(hit, value, out)
+        return out
+
+    def at_triangle(self, kind, source, shape=None):
+        """A per-triangle array's entry at each sample's triangle (``shape``: fields of a packet)."""
+        return self._at(kind, source, self.tri, self._wide, shape)
+
+    def at_vertex(self, kind, source, c: int):
+        """A per-vertex array's entry at vertex ``c`` of each sample's triangle."""
+        return self._at(kind, source, self.idx[c], [w[c] for w in self._wide_idx])
 
 
 def material(jit, dev, obj, active):

@@ -114,3 +114,24 @@ def test_a_sphere_mesh_has_no_wide_triangle_and_a_floor_has_two():
     assert both_paths(phong.parse_scene(doc))[2] == 2
     doc["object"] = doc["object"][:1]
     assert both_paths(phong.parse_scene(doc))[2] == 0
+
+
+def test_frames_with_wide_triangles_equal_the_walked_ones_bit_for_bit():
+    """Every shading's image and buffers, with wide triangles fetched by selects (no gather where
+    nothing was walked) and with every triangle walked and gathered: the same bits. Scenes: the
+    full-screen quad alone (nothing walked), a sphere over a floor (both paths), and a hard case
+    of 6 wide triangles, some cut by the near plane."""
+    sphere_floor = phong.parse_scene(scene_doc(
+        camera=camera_at((0, 1, 4), target=(0, 0, 0), fov=40, size=48), materials=[lambertian(0.5)],
+        objects=[sphere(subdivisions=3), plane(center=(0, -1, 0), normal=(0, 1, 0), size=(8, 8))],
+        lights=[{"type": "point", "position": [1, 3, 2], "intensity": 5}]))
+    scenes = [overlapping_quads(1, size=40), sphere_floor, phong.load_scene(HARD / "opposite-normals.toml")]
+    for scene in scenes:
+        fast, walked = phong.Renderer(scene), phong.Renderer(scene)
+        walked.max_wide = 0
+        for shading in ("flat", "gouraud", "phong"):
+            a, b = fast.render(shading, buffers=True), walked.render(shading, buffers=True)
+            assert np.array_equal(a.image, b.image), (scene.name, shading)
+            assert (a.image[a.buffers["object"] == -1] == 0).all()
+            for name in ("object", "triangle", "depth", "normal", "diffuse"):
+                assert np.array_equal(a.buffers[name], b.buffers[name]), (scene.name, shading, name)
