@@ -10,7 +10,10 @@ the supersampling, the shading or the model: a Renderer builds them in its first
 needs them and keeps them; they are built again only when ``shadow_settings`` changes (lights
 and geometry are fixed at upload) or after :meth:`Renderer.drop_shadow_maps`. A frame's
 ``timings["shadows"]`` is present only when it built them; ``stats["shadow_maps"]`` says
-"built", "kept" or "none".
+"built", "kept" or "none". The same holds for the per-vertex (Gouraud) and per-triangle (flat)
+shading passes, which see the lights, the geometry, the model's materials and the shadow maps
+only: a Renderer keeps each (shading, model)'s pass and computes it again only with new shadow
+maps; ``stats["pre_pass"]`` says "computed", "kept" or "none" (Phong shading has none).
 """
 from __future__ import annotations
 
@@ -183,10 +186,12 @@ class Renderer:
         self._cull_cache = {}
         self._shadow_maps = None     # (shadow settings they were built with, [ShadowMap per light])
         self.max_wide = wide.MAX_WIDE  # wide triangles a frame tests per sample (0: all walked as spans)
+        self._kept = {}              # (shading, model) -> the Gouraud / flat pre-pass (render._pre_pass)
 
     def drop_shadow_maps(self):
         """Forget the kept shadow maps: the next frame builds them again (to time a first frame)."""
         self._shadow_maps = None
+        self._kept.clear()
         for light in self.dev.lights:
             light.shadow = None
 
@@ -201,6 +206,7 @@ class Renderer:
             with timer("shadows"):
                 self._shadow_maps = (self.shadow_settings, shadows.build_all(self.jit, dev, self.shadow_settings))
             state = "built"
+            self._kept.clear()     # the pre-passes saw the old maps
         for light, sm in zip(dev.lights, self._shadow_maps[1], strict=True):
             light.shadow = sm
         return state
@@ -255,7 +261,8 @@ class Renderer:
         vis = raster.rasterize(jit, view, k, dev.positions, dev.faces, self._cull_mask(view), timer,
                                max_wide=self.max_wide)
         with timer("shade"):
-            surf, terms, color = _shade(jit, dev, view, vis, k, shading, model)
+            pre_pass = "none" if shading == "phong" else "kept" if (shading, model) in self._kept else "computed"
+            surf, terms, color = _shade(jit, dev, view, vis, k, shading, model, self._kept)
             if k > 1:
                 inv = 1.0 / (k * k)
                 color = jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
@@ -273,7 +280,7 @@ class Renderer:
                            fragments=vis.fragments, clipped=vis.clipped, samples=vis.samples,
                            shading=shading, model=model, supersample=k, width=W, height=H,
                            phong_parameters=self.phong_parameters,
-                           backend=jit.name, effects=self.effects.as_dict(), shadow_maps=maps))
+                           backend=jit.name, effects=self.effects.as_dict(), shadow_maps=maps, pre_pass=pre_pass))
         if buffers:
             frame.buffers = _buffers(jit, terms, surf, vis, H, W, k)
         return frame
@@ -295,32 +302,46 @@ def _as_rgb(jit, q):
     return jit.Array3f(q.x, q.y, q.z)
 
 
-def _shade(jit, dev, view, vis, k: int, method: str, model: str):
+def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict | None = None):
     """(surface, terms, radiance) of every sample of the visibility buffer ``vis``, shaded by
     ``method`` (flat, gouraud or phong); the per-vertex and per-triangle passes run first, in
-    kernels of their own. Lazy: only what the caller evaluates is computed. The radiance is the
-    image's value (:func:`_radiance` of the terms); flat and Gouraud shading compute it once per
-    triangle or vertex and gather it (flat: the same numbers; Gouraud: the vertices' sums
-    interpolated, a third of the gathers, within a few float32 ulps of the sum of the
-    interpolated terms)."""
+    kernels of their own, or come from ``kept`` (see :func:`_pre_pass`). Lazy: only what the
+    caller evaluates is computed. The radiance is the image's value (:func:`_radiance` of the
+    terms); flat and Gouraud shading compute it once per triangle or vertex and gather it (flat:
+    the same numbers; Gouraud: the vertices' sums interpolated, a third of the gathers, within a
+    few float32 ulps of the sum of the interpolated terms)."""
     surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
     if method == "phong":
         terms = shading.phong(jit, dev, surf, model)
         return surf, terms, _radiance(terms)
     if method == "gouraud":
-        vertex_terms = shading.gouraud_vertices(jit, dev, model)
-        vertex_radiance = _packed(jit, _radiance(vertex_terms))
-        dr.eval(vertex_terms, vertex_radiance)
+        vertex_terms, vertex_radiance = _pre_pass(jit, kept, (method, model),
+                                                  lambda: shading.gouraud_vertices(jit, dev, model))
         c = [_as_rgb(jit, surf.at_vertex(jit.module.Array4f, vertex_radiance, i)) for i in range(3)]
         radiance = dr.minimum(c[0] * surf.lam[0] + c[1] * surf.lam[1] + c[2] * surf.lam[2], FLOAT32_MAX)
         return surf, shading.gouraud(jit, surf, vertex_terms), radiance
     if method == "flat":
-        triangle_terms = shading.flat_triangles(jit, dev, model)
-        triangle_radiance = _packed(jit, _radiance(triangle_terms))
-        dr.eval(triangle_terms, triangle_radiance)
+        triangle_terms, triangle_radiance = _pre_pass(jit, kept, (method, model),
+                                                      lambda: shading.flat_triangles(jit, dev, model))
         return surf, shading.flat(jit, surf, triangle_terms), _as_rgb(jit, surf.at_triangle(jit.module.Array4f,
                                                                                               triangle_radiance))
     raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
+
+
+def _pre_pass(jit, kept: dict | None, key, terms_of):
+    """(terms, packed radiance) of the per-vertex (Gouraud) or per-triangle (flat) pass ``key``,
+    evaluated; kept in ``kept`` for the next frames. The pass depends on the lights, the
+    geometry, the materials of the model and the shadow maps, none of which a frame changes
+    (positions are relative to the camera's eye, fixed at upload): only the image size,
+    supersampling and shading do. The Renderer empties ``kept`` when it builds new shadow maps."""
+    if kept is not None and key in kept:
+        return kept[key]
+    terms = terms_of()
+    value = (terms, _packed(jit, _radiance(terms)))
+    dr.eval(value)
+    if kept is not None:
+        kept[key] = value
+    return value
 
 
 def _buffers(jit, terms: shading.Terms, surf, vis, H, W, k):

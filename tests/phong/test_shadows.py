@@ -266,3 +266,30 @@ def test_shadow_maps_are_kept_across_frames(light):
 def test_a_scene_without_shadows_keeps_no_maps():
     f = phong.Renderer(single()).render()
     assert f.stats["shadow_maps"] == "none" and "shadows" not in f.timings
+
+
+@pytest.mark.parametrize("shading", ["gouraud", "flat"])
+def test_the_gouraud_and_flat_pre_passes_are_kept_until_the_maps_change(shading):
+    """The per-vertex / per-triangle pass runs in the first frame of a (shading, model) only:
+    the next frames, at any size and supersampling, give exactly a fresh Renderer's image and
+    launch one kernel fewer; new shadow settings compute it again, with the new maps' shadows."""
+    doc = shadow_doc("point")
+    doc["object"][1]["subdivisions"] = 6      # floor vertices and triangles inside the sphere's shadow
+    s = phong.parse_scene(doc, "shadow-test.toml")
+    r = phong.Renderer(s)
+    first = r.render(shading, "physical", 1)
+    again, k_kept = _history(lambda: r.render(shading, "physical", 2, 40, 30))
+    assert (first.stats["pre_pass"], again.stats["pre_pass"]) == ("computed", "kept")
+    np.testing.assert_array_equal(again.image, phong.Renderer(s).render(shading, "physical", 2, 40, 30).image)
+    r._kept.clear()
+    recomputed, k_recomputed = _history(lambda: r.render(shading, "physical", 2, 40, 30))
+    assert recomputed.stats["pre_pass"] == "computed" and len(k_recomputed) == len(k_kept) + 1
+    assert r.render(shading, "classic", 1).stats["pre_pass"] == "computed"     # another model: its own pass
+    r.shadow_settings = dataclasses.replace(r.shadow_settings, bias=1e4)    # nothing shadowed
+    coarse = r.render(shading, "physical", 1, buffers=True)
+    assert coarse.stats["pre_pass"] == "computed"
+    other = phong.Renderer(s, shadow_settings=r.shadow_settings).render(shading, "physical", 1, buffers=True)
+    np.testing.assert_array_equal(coarse.image, other.image)
+    shadowed = phong.render(s, shading=shading, buffers=True).buffers["shadow"]
+    assert shadowed.max() > 0.5 and coarse.buffers["shadow"].max() == 0
+    assert phong.Renderer(s).render("phong").stats["pre_pass"] == "none"
