@@ -81,8 +81,7 @@ class DeviceScene:
     uniform: object = None       # the one PhongParams every object shares, or None
     alpha_shared: float | None = None   # the one exponent of every object with ks > 0, or None
     bounds: tuple = ()           # (lo, hi): the eye-relative bounding box, numpy (shadow maps)
-    planes: shading.Planes | None = None   # per triangle: what a sample's barycentrics need
-    normal_packets: object = None            # Float: the vertex normals as x, y, z, 0 quadruples
+    planes: shading.Planes | None = None   # per triangle: what a sample's barycentrics and normal need
 
 
 @dataclass
@@ -143,11 +142,9 @@ def _upload(jit, scene: Scene, geo: geometry.SceneGeometry, enabled: effects.Eff
     closed = np.array([m.closed for m in geo.meshes])
     positions, normals = a3(rel), a3(geo.normals)
     faces = [jit.UInt32(np.ascontiguousarray(geo.faces[:, c], dtype=np.uint32)) for c in range(3)]
-    normal_packets = _packed(jit, normals)
-    dr.eval(normal_packets)
     return DeviceScene(
-        positions=positions, normals=normals, faces=faces, normal_packets=normal_packets,
-        planes=shading.triangle_planes(jit, positions, faces),
+        positions=positions, normals=normals, faces=faces,
+        planes=shading.triangle_planes(jit, positions, faces, normals),
         face_object=jit.UInt32(geo.face_object.astype(np.uint32)),
         vertex_object=jit.UInt32(np.repeat(np.arange(len(counts), dtype=np.uint32), counts)),
         **_material_arrays(jit, scene, params),
@@ -315,21 +312,21 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict | No
         terms = shading.phong(jit, dev, surf, model)
         return surf, terms, _radiance(terms)
     if method == "gouraud":
-        vertex_terms, vertex_radiance = _pre_pass(jit, kept, (method, model),
-                                                  lambda: shading.gouraud_vertices(jit, dev, model))
-        c = [_as_rgb(jit, surf.at_vertex(jit.module.Array4f, vertex_radiance, i)) for i in range(3)]
-        radiance = dr.minimum(c[0] * surf.lam[0] + c[1] * surf.lam[1] + c[2] * surf.lam[2], FLOAT32_MAX)
+        vertex_terms, record = _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
+                                         lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
+        radiance = dr.minimum(shading.gouraud_radiance(jit, surf, record), FLOAT32_MAX)
         return surf, shading.gouraud(jit, surf, vertex_terms), radiance
     if method == "flat":
         triangle_terms, triangle_radiance = _pre_pass(jit, kept, (method, model),
-                                                      lambda: shading.flat_triangles(jit, dev, model))
+                                                      lambda: shading.flat_triangles(jit, dev, model),
+                                                      lambda terms: _packed(jit, _radiance(terms)))
         return surf, shading.flat(jit, surf, triangle_terms), _as_rgb(jit, surf.at_triangle(jit.module.Array4f,
                                                                                               triangle_radiance))
     raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
 
 
-def _pre_pass(jit, kept: dict | None, key, terms_of):
-    """(terms, packed radiance) of the per-vertex (Gouraud) or per-triangle (flat) pass ``key``,
+def _pre_pass(jit, kept: dict | None, key, terms_of, radiance_of):
+    """(terms, radiance_of(terms)) of the per-vertex (Gouraud) or per-triangle (flat) pass ``key``,
     evaluated; kept in ``kept`` for the next frames. The pass depends on the lights, the
     geometry, the materials of the model and the shadow maps, none of which a frame changes
     (positions are relative to the camera's eye, fixed at upload): only the image size,
@@ -337,7 +334,7 @@ def _pre_pass(jit, kept: dict | None, key, terms_of):
     if kept is not None and key in kept:
         return kept[key]
     terms = terms_of()
-    value = (terms, _packed(jit, _radiance(terms)))
+    value = (terms, radiance_of(terms))
     dr.eval(value)
     if kept is not None:
         kept[key] = value

@@ -25,6 +25,7 @@ the largest n . s over the lights, and the share of the direct light that shadow
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import drjit as dr
@@ -71,104 +72,161 @@ def sample_rays(jit, view, k: int, unit: bool = True):
     return dr.normalize(d) if unit else d
 
 
-RECORD = 16    # floats per triangle in Planes.record: one packet load per sample
+RECORD = 16    # floats per triangle in Planes.record: N (3), U (3), V (3), c, ng (3), n0 (3)
+NORMALS = 8    # floats per triangle in Planes.normals: n1 (3), n2 (3), 0, 0
 
 
 @dataclass(frozen=True)
 class Planes:
     """Per triangle, eye-relative: Moller-Trumbore's vectors (module docstring), the unit face
-    normal and the vertex indices, packed as RECORD floats a triangle so that a sample fetches
-    them with one packet load instead of sixteen gathers; the centroid apart (a rare fallback)."""
-    record: object      # Float, RECORD per triangle: N (3), U (3), V (3), c, ng (3), indices' bits (3)
+    normal and the three vertex normals, packed as RECORD + NORMALS floats a triangle, so that a
+    sample fetches them with two packet loads instead of 22 gathers; the centroid apart (a rare
+    fallback)."""
+    record: object      # Float, RECORD per triangle
+    normals: object     # Float, NORMALS per triangle
     centroid: object    # Array3f
 
 
-def triangle_planes(jit, positions, faces) -> Planes:
-    """The Planes of every triangle of eye-relative ``positions`` (Array3f) and ``faces``:
+def packed(jit, fields: list, size: int):
+    """Per-element ``fields`` (Floats of one width, at most ``size``) as one Float of ``size``
+    floats an element, zero-padded, written by one packet store."""
+    n = dr.width(fields[0])
+    record = dr.empty(jit.Float, size * n)
+    dr.scatter(record, jit.module.ArrayXf(*fields, *[jit.Float(0.0)] * (size - len(fields))), dr.arange(jit.UInt32, n))
+    return record
+
+
+def triangle_planes(jit, positions, faces, normals) -> Planes:
+    """The Planes of every triangle of eye-relative ``positions`` (Array3f), ``faces`` and vertex
+    ``normals`` (Array3f):
 
         N = e2 x e1,  U = p0 x e2,  V = e1 x p0,  c = e2 . (e1 x p0),  ng = normalize(e1 x e2)."""
     p = [dr.gather(jit.Array3f, positions, i) for i in faces]
+    n = [dr.gather(jit.Array3f, normals, i) for i in faces]
     e1, e2 = p[1] - p[0], p[2] - p[0]
     N, U, V = dr.cross(e2, e1), dr.cross(p[0], e2), dr.cross(e1, p[0])
     ng = _normalize(dr.cross(e1, e2), jit.Array3f(0, 0, 1))
-    fields = [*N, *U, *V, dr.dot(e2, V), *ng, *(dr.reinterpret_array(jit.Float, i) for i in faces)]
-    record = dr.zeros(jit.Float, RECORD * dr.width(faces[0]))
-    t = dr.arange(jit.UInt32, dr.width(faces[0])) * RECORD
-    for j, x in enumerate(fields):
-        dr.scatter(record, x, t + j)
-    planes = Planes(record, (p[0] + p[1] + p[2]) * (1.0 / 3.0))
+    planes = Planes(packed(jit, [*N, *U, *V, dr.dot(e2, V), *ng, *n[0]], RECORD),
+                    packed(jit, [*n[1], *n[2]], NORMALS), (p[0] + p[1] + p[2]) * (1.0 / 3.0))
     dr.eval(planes)
     return planes
 
 
+def barycentrics(d, N, U, V):
+    """(lambda, ok, 1 / det) of rays d (any length) on the planes of (N, U, V): Moller-Trumbore's
+    u = d . U / det, v = d . V / det, det = d . N, clamped into the triangle (snapping to 1/16
+    sample can put a sample a hair outside it); the centroid's where the ray is parallel to the
+    plane (|det| <= 1e-30, ok False)."""
+    det = dr.dot(d, N)
+    ok = dr.abs(det) > 1e-30
+    inv = dr.select(ok, dr.rcp(det), 0.0)
+    u = dr.select(ok, dr.clip(dr.dot(d, U) * inv, 0.0, 1.0), 1.0 / 3.0)
+    v = dr.select(ok, dr.clip(dr.dot(d, V) * inv, 0.0, 1.0 - u), 1.0 / 3.0)
+    return (1.0 - u - v, u, v), ok, inv
+
+
+def _vec(jit, g, j):
+    return jit.Array3f(g[j], g[j + 1], g[j + 2])
+
+
 class Surface:
     """What a visible sample sees: triangle, barycentrics, position, normals, object. ``d`` is
-    each sample's ray direction (any length).
+    each sample's ray direction (any length). Lazy: a shading pays only for what it reads.
 
-    Per-triangle and per-vertex data reach a sample through :meth:`at_triangle` and
-    :meth:`at_vertex`: a gather by its triangle, except that a sample won by a wide triangle
-    (``wide``: raster's wide.WideTriangle list) takes that triangle's value, fetched once per frame
-    into a width-1 array, by a select. When no triangle was walked (``walked`` False: every
-    visible sample is a wide triangle's), no sample gathers at all."""
+    Per-triangle data reach a sample through :meth:`at_triangle`: a gather by its triangle, except
+    that a sample won by a wide triangle (``wide``: raster's wide.WideTriangle list) takes that
+    triangle's value, fetched once per frame into a width-1 array, by a select. When no triangle
+    was walked (``walked`` False: every visible sample is a wide triangle's), no sample gathers."""
 
     def __init__(self, jit, dev, keys, d, wide=(), walked=True):
-        self.jit, self.walked = jit, walked
+        self.jit, self.dev, self.d, self.walked = jit, dev, d, walked
         self.valid = keys != 0xFFFF_FFFF_FFFF_FFFF
         self.tri = dr.select(self.valid, jit.UInt32(keys & 0xFFFFFFFF), 0)
         self._wide = [w.tri for w in wide]
         self._hit = [self.valid & (self.tri == t) for t in self._wide]
 
-        pl = dev.planes
-        g = self.at_triangle(jit.module.ArrayXf, pl.record, shape=RECORD)
-        self._wide_idx = [[dr.reinterpret_array(jit.UInt32, dr.gather(jit.Float, pl.record, t * RECORD + (13 + c)))
-                           for c in range(3)] for t in self._wide]
+    @functools.cached_property
+    def _record(self):
+        return self.at_triangle(self.jit.module.ArrayXf, self.dev.planes.record, shape=RECORD)
 
-        def vec(j):
-            return jit.Array3f(g[j], g[j + 1], g[j + 2])
-        idx = [dr.reinterpret_array(jit.UInt32, g[13 + c]) for c in range(3)]
-        det = dr.dot(d, vec(0))
-        ok = dr.abs(det) > 1e-30
-        inv = dr.select(ok, dr.rcp(det), 0.0)
-        u = dr.dot(d, vec(3)) * inv
-        v = dr.dot(d, vec(6)) * inv
-        dist = g[9] * inv
-        # the hit on the triangle's plane is exact even where snapping to 1/16 sample put a
-        # sample a hair outside the triangle; the barycentrics used to interpolate are clamped
+    @functools.cached_property
+    def _plane(self):
+        g = self._record
+        return barycentrics(self.d, _vec(self.jit, g, 0), _vec(self.jit, g, 3), _vec(self.jit, g, 6))
+
+    @property
+    def lam(self):
+        return self._plane[0]
+
+    @functools.cached_property
+    def p(self):
+        """The hit on the triangle's plane: exact even where snapping put the sample a hair outside."""
+        _, ok, inv = self._plane
+        dist = self._record[9] * inv
         hit = ok & (dist > 0)
-        self.p = dr.select(hit, d * dist, dr.gather(jit.Array3f, pl.centroid, self.tri, self.valid & ~hit))
-        u = dr.select(ok, dr.clip(u, 0.0, 1.0), 1.0 / 3.0)
-        v = dr.select(ok, dr.clip(v, 0.0, 1.0 - u), 1.0 / 3.0)
-        self.lam = (1.0 - u - v, u, v)
-        self.idx = idx
-        self.ng = vec(10)
-        nv = [self.at_vertex(jit.module.Array4f, dev.normal_packets, c) for c in range(3)]
-        nv = [jit.Array3f(q.x, q.y, q.z) for q in nv]
-        self.n = _normalize(nv[0] * self.lam[0] + nv[1] * self.lam[1] + nv[2] * self.lam[2], self.ng)
-        self.b = -dr.normalize(d)
-        self.obj = self.at_triangle(jit.UInt32, dev.face_object)
+        centroid = dr.gather(self.jit.Array3f, self.dev.planes.centroid, self.tri, self.valid & ~hit)
+        return dr.select(hit, self.d * dist, centroid)
 
-    def _at(self, kind, source, index, wide_index, shape=None):
-        """``source`` (per triangle or per vertex) at each sample's ``index``; ``wide_index``:
-        the same for each wide triangle (width-1 UInt32, evaluated)."""
+    @functools.cached_property
+    def ng(self):
+        return _vec(self.jit, self._record, 10)
+
+    @functools.cached_property
+    def n(self):
+        h = self.at_triangle(self.jit.module.ArrayXf, self.dev.planes.normals, shape=NORMALS)
+        nv = (_vec(self.jit, self._record, 13), _vec(self.jit, h, 0), _vec(self.jit, h, 3))
+        lam = self.lam
+        return _normalize(nv[0] * lam[0] + nv[1] * lam[1] + nv[2] * lam[2], self.ng)
+
+    @functools.cached_property
+    def b(self):
+        return -dr.normalize(self.d)
+
+    @functools.cached_property
+    def obj(self):
+        return self.at_triangle(self.jit.UInt32, self.dev.face_object)
+
+    @functools.cached_property
+    def idx(self):
+        return [dr.gather(self.jit.UInt32, f, self.tri, self.valid) for f in self.dev.faces]
+
+    def at_triangle(self, kind, source, shape=None):
+        """A per-triangle array's entry at each sample's triangle (``shape``: fields of a packet)."""
         def gather(i, active):
             if shape is None:
                 return dr.gather(kind, source, i, active)
             return dr.gather(kind, source, i, active, shape=(shape, dr.width(i)))
-        fetched = [gather(i, True) for i in wide_index]
+        fetched = [gather(t, True) for t in self._wide]
         dr.eval(fetched)
         # not walked: every visible sample is a wide triangle's, nothing to gather
-        out = gather(index, self.valid) if self.walked or not fetched else 0
+        out = gather(self.tri, self.valid) if self.walked or not fetched else 0
         for hit, value in zip(self._hit, fetched, strict=True):
             out = dr.select(hit, value, out)
         return out
 
-    def at_triangle(self, kind, source, shape=None):
-        """A per-triangle array's entry at each sample's triangle (``shape``: fields of a packet)."""
-        return self._at(kind, source, self.tri, self._wide, shape)
 
-    def at_vertex(self, kind, source, c: int):
-        """A per-vertex array's entry at vertex ``c`` of each sample's triangle."""
-        return self._at(kind, source, self.idx[c], [w[c] for w in self._wide_idx])
+GOURAUD = (16, 8)    # floats per triangle in a Gouraud record's two packets
+
+
+def gouraud_record(jit, dev, c) -> tuple:
+    """Per triangle, what a sample's Gouraud colour needs, for vertex colours ``c`` (Array3f):
+    N, U, V (Planes.record) and the three vertex colours, as two packets (GOURAUD floats)."""
+    F = dr.width(dev.faces[0])
+    t = dr.arange(jit.UInt32, F) * RECORD
+    nuv = [dr.gather(jit.Float, dev.planes.record, t + j) for j in range(9)]
+    cv = [x for i in dev.faces for x in dr.gather(jit.Array3f, c, i)]
+    fields = nuv + cv
+    return packed(jit, fields[:16], GOURAUD[0]), packed(jit, fields[16:], GOURAUD[1])
+
+
+def gouraud_radiance(jit, surf: Surface, record):
+    """Each sample's Gouraud colour from its triangle's :func:`gouraud_record`: sum_i c_i lambda_i
+    with :func:`barycentrics`, as Surface interpolates (the same numbers, two packet loads)."""
+    g, h = (surf.at_triangle(jit.module.ArrayXf, r, shape=size) for r, size in zip(record, GOURAUD, strict=True))
+    f = [g[j] for j in range(16)] + [h[j] for j in range(2)]
+    lam, _, _ = barycentrics(surf.d, *(_vec(jit, f, j) for j in (0, 3, 6)))
+    c = [_vec(jit, f, j) for j in (9, 12, 15)]
+    return c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
 
 
 def material(jit, dev, obj, active):

@@ -272,7 +272,7 @@ def test_a_scene_without_shadows_keeps_no_maps():
 def test_the_gouraud_and_flat_pre_passes_are_kept_until_the_maps_change(shading):
     """The per-vertex / per-triangle pass runs in the first frame of a (shading, model) only:
     the next frames, at any size and supersampling, give exactly a fresh Renderer's image and
-    launch one kernel fewer; new shadow settings compute it again, with the new maps' shadows."""
+    launch fewer kernels; new shadow settings compute it again, with the new maps' shadows."""
     doc = shadow_doc("point")
     doc["object"][1]["subdivisions"] = 6      # floor vertices and triangles inside the sphere's shadow
     s = phong.parse_scene(doc, "shadow-test.toml")
@@ -283,7 +283,7 @@ def test_the_gouraud_and_flat_pre_passes_are_kept_until_the_maps_change(shading)
     np.testing.assert_array_equal(again.image, phong.Renderer(s).render(shading, "physical", 2, 40, 30).image)
     r._kept.clear()
     recomputed, k_recomputed = _history(lambda: r.render(shading, "physical", 2, 40, 30))
-    assert recomputed.stats["pre_pass"] == "computed" and len(k_recomputed) == len(k_kept) + 1
+    assert recomputed.stats["pre_pass"] == "computed" and len(k_recomputed) > len(k_kept)
     assert r.render(shading, "classic", 1).stats["pre_pass"] == "computed"     # another model: its own pass
     r.shadow_settings = dataclasses.replace(r.shadow_settings, bias=1e4)    # nothing shadowed
     coarse = r.render(shading, "physical", 1, buffers=True)
