@@ -227,10 +227,9 @@ def setup(jit, view, st: ScreenTriangles, cull=None, tile_triangles: int | None 
     dr.eval(out.x0, out.y0, out.bw, out.nseg, out.C, out.A, out.B, out.z00, out.zx, out.zy,
             out.tri, spans, box, candidate)
     if candidate is not None:
-        chosen = wide.choose(jit, candidate, max_wide)
-        dr.eval(chosen)
-        out.wide = wide.gather(jit, out, chosen)
-        if out.wide:
+        index, chosen = wide.choose(jit, candidate, max_wide)
+        if index is not None:
+            out.wide = wide.gather(jit, out, index)
             spans = out.nspans = dr.select(chosen, 0, spans)
     out.start = dr.prefix_sum(spans)
     counts = dr.sum(jit.UInt64(spans)), dr.sum(jit.UInt64(box))

@@ -54,13 +54,21 @@ def candidates(area, samples: int):
 
 
 def choose(jit, candidate, limit: int = MAX_WIDE):
-    """The first ``limit`` candidates by index (``candidate`` evaluated): the frame's wide triangles."""
-    return candidate & (dr.prefix_sum(jit.UInt32(candidate)) < limit)
+    """(indices, Bool per screen triangle) of the frame's wide triangles: the first ``limit``
+    candidates by index (``candidate`` evaluated), or (None, None) when there is none (then the
+    choice has cost one compaction)."""
+    index = dr.compress(candidate)
+    if dr.width(index) == 0:
+        return None, None
+    if dr.width(index) > limit:
+        index = dr.gather(jit.UInt32, index, dr.arange(jit.UInt32, limit))
+    chosen = dr.zeros(jit.Bool, dr.width(candidate))
+    dr.scatter(chosen, True, index)
+    return index, chosen
 
 
-def gather(jit, s, wide) -> list[WideTriangle]:
-    """The setup of the triangles that ``wide`` marks, as WideTriangles of width-1 arrays."""
-    index = dr.compress(wide)
+def gather(jit, s, index) -> list[WideTriangle]:
+    """The setup of the screen triangles ``index`` (UInt32), as WideTriangles of width-1 arrays."""
     out = []
     for b in range(dr.width(index)):
         t = dr.gather(jit.UInt32, index, jit.UInt32(b))
