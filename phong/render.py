@@ -181,6 +181,7 @@ class Renderer:
                            area_samples)
         self._devices = {lobe: self.dev}
         self._cull_cache = {}
+        self._views = {}
         self._shadow_maps = None     # (shadow settings they were built with, [ShadowMap per light])
         self.max_wide = wide.MAX_WIDE  # wide triangles a frame tests per sample (0: all walked as spans)
         self._kept = {}              # (shading, model) -> the Gouraud / flat pre-pass (render._pre_pass)
@@ -223,6 +224,13 @@ class Renderer:
                                                                                     self._params(model)))
         return self._devices[lobe]
 
+    def _view(self, k: int, width: int | None, height: int | None):
+        """The camera's View at this size, made once per size (the camera is fixed at upload)."""
+        key = (k, width, height)
+        if key not in self._views:
+            self._views[key] = camera.view(self.scene.camera, k, width, height)
+        return self._views[key]
+
     def _cull_mask(self, view):
         """Back faces of a closed mesh can only be seen from inside it or through a near-plane
         cut: cull only the objects the camera is outside of and the near plane does not touch."""
@@ -250,7 +258,7 @@ class Renderer:
         model = model or s.render.model
         k = supersample or s.render.supersample
         jit, dev = self.jit, self._device(model)
-        view = camera.view(s.camera, k, width, height)
+        view = self._view(k, width, height)
         W, H = view.width // k, view.height // k
         timer = Timer()
         t_start = time.perf_counter()
