@@ -19,6 +19,10 @@ Data-parallel passes, no Python loop over triangles or pixels:
    in the visibility buffer, ~0 for the background: a plain scatter, then an atomic min only for
    the fragments that beat what was stored (see ``fragment_pass``).
 
+Wide triangles (wide.py: up to 8 a frame, each covering at least 1/32 of the image) skip
+steps 4 and 5: the kernel that reads the buffer tests them per sample and keeps the nearest key,
+to the bit what the walk would have stored.
+
 Fill rule: with vertices snapped to 1/16 sample and sample centres at odd multiples of 1/32, every
 edge function value is an integer, computed exactly in float64 (for coordinates within ~5 million
 samples of the image), so two triangles that share an edge compute exactly opposite values; a
