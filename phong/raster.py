@@ -45,6 +45,7 @@ from . import camera, wide
 SNAP = 16.0      # sub-sample precision of vertex positions: 1/16 sample
 SPAN = 32        # samples per span: a fragment-pass lane walks at most this many
 EMPTY = 0xFFFF_FFFF_FFFF_FFFF
+EMPTY_ID = 0xFFFF_FFFF
 
 
 @dataclass
@@ -59,6 +60,8 @@ class Visibility:
     counts: object = None   # UInt32 fragments per sample, when asked for (tests)
     wide: list = dataclasses.field(default_factory=list)   # wide.WideTriangle tested per sample
     walked: bool = True     # whether any triangle was walked as spans (else every key is a wide one's)
+    depth: bool = True      # whether the keys carry depth (see rasterize's ids_first)
+    overlapped: bool = False   # an ids-first walk found a sample covered twice and walked again
 
     @property
     def samples(self) -> int:
@@ -286,7 +289,10 @@ def _inside_interval(jit, E, A, i0, i1):
 
 
 def fragment_pass(jit, view, s: Setup, keys, k: int, counts=None):
-    """Walk every span: coverage by the three edge functions, depth, and the depth test."""
+    """Walk every span: coverage by the three edge functions, depth, and the depth test.
+
+    ``keys`` UInt32 (filled with EMPTY_ID): store triangle ids only, half the bytes, and return
+    None if any sample was covered twice (its depth test needs the keys)."""
     W = view.width // k
     n = s.spans
     owner = _owner(jit, s.start, s.nspans, n)
@@ -305,7 +311,8 @@ def fragment_pass(jit, view, s: Setup, keys, k: int, counts=None):
     i0, i1 = _inside_interval(jit, E, A, i0, i1)
     zx = g(s.zx, jit.Float)
     z_row = g(s.z00, jit.Float) + g(s.zy, jit.Float) * jit.Float(row)
-    tri = jit.UInt64(g(s.tri, jit.UInt32))
+    tri32 = g(s.tri, jit.UInt32)
+    tri = jit.UInt64(tri32)
     if k == 1:
         base = y * W
     else:
@@ -327,9 +334,11 @@ def fragment_pass(jit, view, s: Setup, keys, k: int, counts=None):
     # beat the stored key do an atomic min, so the atomics, which cost far more than plain stores,
     # are paid only where triangles overlap. The result is the exact minimum either way: the
     # winning fragment either finds itself stored or lowers the sample to it.
+    ids = isinstance(keys, jit.UInt32)
+
     def store(i, covered):
         inside, target, key = fragment(i)
-        dr.scatter(keys, key, target, inside)
+        dr.scatter(keys, tri32 if ids else key, target, inside)
         if counts is not None:  # a test aid: how many fragments landed on each sample
             dr.scatter_reduce(dr.ReduceOp.Add, counts, jit.UInt32(1), target, inside)
         return i + 1, covered + jit.UInt32(inside)
@@ -341,11 +350,13 @@ def fragment_pass(jit, view, s: Setup, keys, k: int, counts=None):
         return (i + 1,)
 
     _, covered = dr.while_loop((jit.UInt32(i0), dr.zeros(jit.UInt32, n)), lambda i, c: i < i1, store)
-    fragments, samples = dr.sum(jit.UInt64(covered)), dr.count(keys != EMPTY)
+    fragments, samples = dr.sum(jit.UInt64(covered)), dr.count(keys != (EMPTY_ID if ids else EMPTY))
     dr.eval(keys, fragments, samples)
     # as many covering fragments as covered samples: no sample was covered twice, nothing to resolve
     if int(fragments[0]) == int(samples[0]):
         return keys
+    if ids:     # the caller walks again, with keys
+        return None
     # the atomics go to a second buffer: reading and updating one array in one kernel would make
     # Dr.Jit copy it first
     fix = jit.UInt64(dr.arange(jit.UInt32, dr.width(keys))) | EMPTY
@@ -367,11 +378,16 @@ def sample_grid(jit, view, k: int):
 
 
 def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=False,
-              max_wide: int = wide.MAX_WIDE) -> Visibility:
+              max_wide: int = wide.MAX_WIDE, ids_first: bool = False) -> Visibility:
     """The visibility buffer of eye-relative ``positions`` (Array3f) and ``faces`` (3 x UInt32).
 
     Its keys are left unevaluated where wide triangles (wide.py) were tested per sample: they
-    fuse into the kernel that reads them. ``max_wide = 0`` walks every triangle as spans."""
+    fuse into the kernel that reads them. ``max_wide = 0`` walks every triangle as spans.
+
+    ``ids_first``: where no triangle is wide, walk first with 4-byte triangle ids (half the
+    clearing, storing and counting of 8-byte keys); if no sample was covered twice, that is the
+    depth test's answer and the keys carry no depth (``Visibility.depth`` False: the shading
+    needs none); otherwise walk again with keys (``Visibility.overlapped``)."""
     timer = timer or _NullTimer()
     with timer("vertex"):
         vc = camera.to_view(jit, view, positions)
@@ -382,8 +398,16 @@ def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=
     n = view.width * view.height
     counts = dr.zeros(jit.UInt32, n) if count else None
     with timer("fragments"):
-        if s.spans:
+        keys, depth, overlapped = None, True, False
+        if s.spans and ids_first and not s.wide and counts is None:
             # a kernel fills the buffer on all cores (a memset of a fresh allocation runs on one)
+            found = fragment_pass(jit, view, s, dr.arange(jit.UInt32, n) | EMPTY_ID, k)
+            if found is not None:
+                keys, depth = dr.select(found == EMPTY_ID, EMPTY, jit.UInt64(found)), False
+            overlapped = found is None
+        if keys is not None:
+            pass
+        elif s.spans:
             keys = jit.UInt64(dr.arange(jit.UInt32, n)) | EMPTY
             keys = fragment_pass(jit, view, s, keys, k, counts)
         else:   # nothing to walk: no buffer, the constant "empty" everywhere
@@ -395,6 +419,7 @@ def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=
             dr.eval(counts)
     vis = Visibility(keys, view.width // k, view.height // k, k, s.fragments, int(dr.width(s.start)), clipped)
     vis.counts, vis.wide, vis.walked = counts, s.wide, s.spans > 0
+    vis.depth, vis.overlapped = depth, overlapped
     return vis
 
 

@@ -14,6 +14,12 @@ and geometry are fixed at upload) or after :meth:`Renderer.drop_shadow_maps`. A 
 shading passes, which see the lights, the geometry, the model's materials and the shadow maps
 only: a Renderer keeps each (shading, model)'s pass and computes it again only with new shadow
 maps; ``stats["pre_pass"]`` says "computed", "kept" or "none" (Phong shading has none).
+
+Where no triangle is wide, a frame first walks its spans storing 4-byte triangle ids (raster's
+``ids_first``): if no sample was covered twice, that is the visibility, at half the bytes of
+8-byte keys; otherwise it walks again with keys, and the Renderer remembers that this frame size
+overlaps and walks keys directly next time. ``stats["depth_test"]`` says which; frames that ask
+for ``buffers`` (the depth buffer among them) always walk keys.
 """
 from __future__ import annotations
 
@@ -182,6 +188,8 @@ class Renderer:
         self._devices = {lobe: self.dev}
         self._cull_cache = {}
         self._views = {}
+        self._overlapped = {}        # (k, width, height) -> whether its last ids-first walk found overlaps
+        self.ids_first = True          # walk with 4-byte triangle ids first (raster.rasterize; False: keys)
         self._shadow_maps = None     # (shadow settings they were built with, [ShadowMap per light])
         self.max_wide = wide.MAX_WIDE  # wide triangles a frame tests per sample (0: all walked as spans)
         self._kept = {}              # (shading, model) -> the Gouraud / flat pre-pass (render._pre_pass)
@@ -263,8 +271,13 @@ class Renderer:
         timer = Timer()
         t_start = time.perf_counter()
         maps = self._shadows(timer)
+        # ids first, unless the buffers want depth or this view's last frame had overlaps
+        overlap_key = (k, width, height)
+        ids_first = self.ids_first and not buffers and not self._overlapped.get(overlap_key, False)
         vis = raster.rasterize(jit, view, k, dev.positions, dev.faces, self._cull_mask(view), timer,
-                               max_wide=self.max_wide)
+                               max_wide=self.max_wide, ids_first=ids_first)
+        if ids_first or vis.overlapped:
+            self._overlapped[overlap_key] = vis.overlapped
         with timer("shade"):
             pre_pass = "none" if shading == "phong" else "kept" if (shading, model) in self._kept else "computed"
             surf, terms, color = _shade(jit, dev, view, vis, k, shading, model, self._kept)
@@ -285,10 +298,22 @@ class Renderer:
                            fragments=vis.fragments, clipped=vis.clipped, samples=vis.samples,
                            shading=shading, model=model, supersample=k, width=W, height=H,
                            phong_parameters=self.phong_parameters,
-                           backend=jit.name, effects=self.effects.as_dict(), shadow_maps=maps, pre_pass=pre_pass))
+                           backend=jit.name, effects=self.effects.as_dict(), shadow_maps=maps, pre_pass=pre_pass,
+                           depth_test=_depth_test(vis)))
         if buffers:
             frame.buffers = _buffers(jit, terms, surf, vis, H, W, k)
         return frame
+
+
+def _depth_test(vis) -> str:
+    """How the frame's visibility was found: "ids" (4-byte triangle ids, no sample covered twice),
+    "ids, then keys" (a sample was, so the walk was done again with keys), "keys", or "wide only"
+    (nothing walked)."""
+    if not vis.walked:
+        return "wide only"
+    if vis.overlapped:
+        return "ids, then keys"
+    return "keys" if vis.depth else "ids"
 
 
 def _radiance(terms: shading.Terms):

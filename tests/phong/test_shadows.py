@@ -277,6 +277,7 @@ def test_the_gouraud_and_flat_pre_passes_are_kept_until_the_maps_change(shading)
     doc["object"][1]["subdivisions"] = 6      # floor vertices and triangles inside the sphere's shadow
     s = phong.parse_scene(doc, "shadow-test.toml")
     r = phong.Renderer(s)
+    r.ids_first = False      # the same walk every frame: kernel counts differ by the pre-pass only
     first = r.render(shading, "physical", 1)
     again, k_kept = _history(lambda: r.render(shading, "physical", 2, 40, 30))
     assert (first.stats["pre_pass"], again.stats["pre_pass"]) == ("computed", "kept")

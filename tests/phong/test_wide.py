@@ -135,3 +135,35 @@ def test_frames_with_wide_triangles_equal_the_walked_ones_bit_for_bit():
             assert (a.image[a.buffers["object"] == -1] == 0).all()
             for name in ("object", "triangle", "depth", "normal", "diffuse"):
                 assert np.array_equal(a.buffers[name], b.buffers[name]), (scene.name, shading, name)
+
+
+def two_spheres(size=48):
+    """Two spheres, the far one half hidden by the near one: samples covered twice."""
+    return phong.parse_scene(scene_doc(
+        camera=camera_at((0, 0, 5), target=(0, 0, 0), fov=40, size=size), materials=[lambertian(0.5)],
+        objects=[sphere(center=(-0.4, 0, 0), radius=0.8, subdivisions=3),
+                 sphere(center=(0.5, 0.1, -1.0), radius=0.8, subdivisions=3)],
+        lights=[{"type": "point", "position": [1, 3, 4], "intensity": 20}]))
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_a_frame_walked_with_ids_equals_one_walked_with_keys(shading):
+    """A single sphere (no sample covered twice): the 4-byte id walk is the frame's visibility.
+    Two overlapping spheres: the id walk finds the overlap and the frame walks again with keys,
+    and the next frame of that size walks keys directly. Every image equals the keys-only
+    Renderer's to the bit; buffers always walk keys."""
+    for scene, states in ((overlapping_quads(1, 32), ("wide only", "wide only")),
+                          (two_spheres(), ("ids, then keys", "keys")),
+                          (phong.parse_scene(scene_doc(camera=camera_at((0, 0, 4), fov=40, size=40),
+                                                       materials=[lambertian(0.5)], objects=[sphere(subdivisions=3)],
+                                                       lights=[{"type": "point", "position": [1, 2, 3],
+                                                                "intensity": 9}])), ("ids", "ids"))):
+        ids, keys = phong.Renderer(scene), phong.Renderer(scene)
+        keys.ids_first = False
+        reference = keys.render(shading)
+        assert reference.stats["depth_test"] in ("keys", "wide only")
+        for state in states:
+            frame = ids.render(shading)
+            assert frame.stats["depth_test"] == state, scene.name
+            assert np.array_equal(frame.image, reference.image), (scene.name, state)
+        assert ids.render(shading, buffers=True).stats["depth_test"] in ("keys", "wide only")
