@@ -377,6 +377,13 @@ def sample_grid(jit, view, k: int):
     return (pix % W) * k + sub % k, (pix // W) * k + sub // k
 
 
+def _id_walk(jit, view, s: Setup, k: int, n: int):
+    """Keys without depth (triangle ids, EMPTY elsewhere) from a walk that stores 4-byte ids, or
+    None where a sample was covered twice."""
+    found = fragment_pass(jit, view, s, dr.arange(jit.UInt32, n) | EMPTY_ID, k)
+    return None if found is None else dr.select(found == EMPTY_ID, EMPTY, jit.UInt64(found))
+
+
 def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=False,
               max_wide: int = wide.MAX_WIDE, ids_first: bool = False) -> Visibility:
     """The visibility buffer of eye-relative ``positions`` (Array3f) and ``faces`` (3 x UInt32).
@@ -398,19 +405,15 @@ def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=
     n = view.width * view.height
     counts = dr.zeros(jit.UInt32, n) if count else None
     with timer("fragments"):
-        keys, depth, overlapped = None, True, False
+        keys, overlapped = None, False
         if s.spans and ids_first and not s.wide and counts is None:
+            keys = _id_walk(jit, view, s, k, n)
+            overlapped = keys is None
+        depth = keys is None
+        if keys is None and s.spans:
             # a kernel fills the buffer on all cores (a memset of a fresh allocation runs on one)
-            found = fragment_pass(jit, view, s, dr.arange(jit.UInt32, n) | EMPTY_ID, k)
-            if found is not None:
-                keys, depth = dr.select(found == EMPTY_ID, EMPTY, jit.UInt64(found)), False
-            overlapped = found is None
-        if keys is not None:
-            pass
-        elif s.spans:
-            keys = jit.UInt64(dr.arange(jit.UInt32, n)) | EMPTY
-            keys = fragment_pass(jit, view, s, keys, k, counts)
-        else:   # nothing to walk: no buffer, the constant "empty" everywhere
+            keys = fragment_pass(jit, view, s, jit.UInt64(dr.arange(jit.UInt32, n)) | EMPTY, k, counts)
+        elif keys is None:   # nothing to walk: no buffer, the constant "empty" everywhere
             keys = dr.full(jit.UInt64, EMPTY, n)
         if s.wide:
             X, Y = sample_grid(jit, view, k)
