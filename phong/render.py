@@ -323,16 +323,11 @@ def _radiance(terms: shading.Terms):
     return dr.select(dr.isnan(color), 0.0, dr.clip(color, 0.0, FLOAT32_MAX))
 
 
-def _packed(jit, rgb):
-    """An Array3f as r, g, b, 0 quadruples in one Float: a sample reads its entry with one packet load."""
-    return dr.ravel(jit.module.Array4f(rgb.x, rgb.y, rgb.z, 0.0))
-
-
 def _as_rgb(jit, q):
     return jit.Array3f(q.x, q.y, q.z)
 
 
-def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict | None = None):
+def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
     """(surface, terms, radiance) of every sample of the visibility buffer ``vis``, shaded by
     ``method`` (flat, gouraud or phong); the per-vertex and per-triangle passes run first, in
     kernels of their own, or come from ``kept`` (see :func:`_pre_pass`). Lazy: only what the
@@ -352,26 +347,23 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict | No
     if method == "flat":
         triangle_terms, triangle_radiance = _pre_pass(jit, kept, (method, model),
                                                       lambda: shading.flat_triangles(jit, dev, model),
-                                                      lambda terms: _packed(jit, _radiance(terms)))
+                                                      lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
         return surf, shading.flat(jit, surf, triangle_terms), _as_rgb(jit, surf.at_triangle(jit.module.Array4f,
                                                                                               triangle_radiance))
     raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
 
 
-def _pre_pass(jit, kept: dict | None, key, terms_of, radiance_of):
+def _pre_pass(jit, kept: dict, key, terms_of, radiance_of):
     """(terms, radiance_of(terms)) of the per-vertex (Gouraud) or per-triangle (flat) pass ``key``,
     evaluated; kept in ``kept`` for the next frames. The pass depends on the lights, the
     geometry, the materials of the model and the shadow maps, none of which a frame changes
     (positions are relative to the camera's eye, fixed at upload): only the image size,
     supersampling and shading do. The Renderer empties ``kept`` when it builds new shadow maps."""
-    if kept is not None and key in kept:
-        return kept[key]
-    terms = terms_of()
-    value = (terms, radiance_of(terms))
-    dr.eval(value)
-    if kept is not None:
-        kept[key] = value
-    return value
+    if key not in kept:
+        terms = terms_of()
+        kept[key] = (terms, radiance_of(terms))
+        dr.eval(kept[key])
+    return kept[key]
 
 
 def _buffers(jit, terms: shading.Terms, surf, vis, H, W, k):
