@@ -138,9 +138,10 @@ import json, sys, time
 from pathlib import Path
 from validation.history.database import open_history
 from validation.history.record import record_run
-db, folder, n, go = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3]), Path(sys.argv[4])
+db, folder, n, ready, go = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3]), Path(sys.argv[4]), Path(sys.argv[5])
 doc = json.loads((folder / "metrics.json").read_text())
 h = open_history(db)
+ready.touch()                             # the history is open: the test may start both at once
 while not go.exists():
     time.sleep(0.01)
 for i in range(n):
@@ -154,13 +155,25 @@ def _python(script: str, *args) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def _wait_for(files: list[Path], procs: list[subprocess.Popen], timeout: float = 120) -> None:
+    """Until every file of ``files`` exists; fails at once if a process of ``procs`` has ended
+    (with its stderr), or after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while not all(f.exists() for f in files):
+        for p in procs:
+            assert p.poll() is None, p.stderr.read()
+        assert time.monotonic() < deadline, f"not ready after {timeout} s: {[str(f) for f in files if not f.exists()]}"
+        time.sleep(0.01)
+
+
 def test_two_recorders_at_once_lose_nothing(run_report, tmp_path):
     _, folder, _ = run_report
     db, go, n = tmp_path / "h.sqlite", tmp_path / "go", 8
     open_history(str(db)).close()
     once = _counts(db)
-    procs = [_python(RECORDER, db, folder, n, go) for _ in range(2)]
-    time.sleep(2.0)                           # both have opened the history and wait
+    ready = [tmp_path / f"ready{i}" for i in range(2)]
+    procs = [_python(RECORDER, db, folder, n, r, go) for r in ready]
+    _wait_for(ready, procs)                   # both have opened the history and wait
     go.touch()
     for p in procs:
         _, err = p.communicate(timeout=300)
@@ -197,10 +210,7 @@ def test_a_killed_recorder_leaves_nothing(run_report, tmp_path):
     _, folder, _ = run_report
     db, inside = tmp_path / "h.sqlite", tmp_path / "inside"
     p = _python(KILLED, db, folder, inside)
-    deadline = time.monotonic() + 120
-    while not inside.exists():
-        assert p.poll() is None and time.monotonic() < deadline, p.stderr.read() if p.poll() is not None else ""
-        time.sleep(0.05)
+    _wait_for([inside], [p])
     p.send_signal(signal.SIGKILL)
     p.wait(timeout=30)
     assert set(_counts(db).values()) == {0}
