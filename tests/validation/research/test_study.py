@@ -31,30 +31,51 @@ def _variant_files(out):
     return sorted(p for p in folder.glob("*.json") if not p.name.startswith(".")) if folder.is_dir() else []
 
 
+# `phong-validate study ARGS...` whose second variant, once the first is kept, first touches the
+# file argv[1] and then waits for the test's Ctrl-C: the interruption comes after exactly one variant
+PAUSED_AFTER_THE_FIRST_VARIANT = """
+import sys, time
+from pathlib import Path
+from validation.commands import main
+from validation.research import study
+first_kept, real, calls = Path(sys.argv[1]), study.run_variant, []
+def run_variant(*args, **kwargs):
+    calls.append(1)
+    if len(calls) == 2:
+        first_kept.touch()
+        time.sleep(600)                   # the SIGINT arrives here
+    return real(*args, **kwargs)
+study.run_variant = run_variant
+sys.exit(main(sys.argv[2:]))
+"""
+
+
 def test_a_study_interrupted_after_its_first_variant_resumes_with_the_others(tmp_path, capsys):
     scene = scene_file(tmp_path / "tiny-study.toml", SCENE)
-    out = tmp_path / "study"
+    out, first_kept = tmp_path / "study", tmp_path / "first-kept"
     # a real interruption: Ctrl-C (SIGINT) to the command's process once its first variant is kept
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "validation", *_args(scene, out)], cwd=ROOT, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not _variant_files(out) and proc.poll() is None and time.monotonic() < deadline:
+    proc = subprocess.Popen([sys.executable, "-c", PAUSED_AFTER_THE_FIRST_VARIANT, first_kept, *_args(scene, out)],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while not first_kept.exists():
+        assert proc.poll() is None, proc.communicate()[1]
+        assert time.monotonic() < deadline, "the study kept no variant in 300 s"
         time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted; the finished variants are kept in" in err and "run the same command again" in err
     kept = _variant_files(out)
-    assert 1 <= len(kept) < 4, "the study must have been interrupted after its first variant"
+    assert len(kept) == 1, "the study was interrupted after its first variant"
     before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in kept}
     assert not (out / "study.json").exists()           # the outputs come only with a finished study
 
-    # the same command again: the kept variants are not rendered again, the others are
+    # the same command again: the kept variant is not rendered again, the others are
     capsys.readouterr()
     assert phong_validate(_args(scene, out, "--figure-style", "paper")) == 0
     stdout = capsys.readouterr().out
-    assert f"4 variants: {len(kept)} finished before (kept), {4 - len(kept)} to render" in stdout
+    assert "4 variants: 1 finished before (kept), 3 to render" in stdout
     files = _variant_files(out)
     assert len(files) == 4
     assert all((p.stat().st_mtime_ns, p.read_bytes()) == before[p.name] for p in files if p.name in before)
