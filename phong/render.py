@@ -19,7 +19,8 @@ Where no triangle is wide, a frame first walks its spans storing 4-byte triangle
 ``ids_first``): if no sample was covered twice, that is the visibility, at half the bytes of
 8-byte keys; otherwise it walks again with keys, and the Renderer remembers that this frame size
 overlaps and walks keys directly next time. ``stats["depth_test"]`` says which; frames that ask
-for ``buffers`` (the depth buffer among them) always walk keys.
+for ``buffers`` (the depth buffer among them) always walk keys. ``stats["wide"]`` counts the wide
+triangles (wide.py) the frame tested per sample instead of walking them.
 """
 from __future__ import annotations
 
@@ -299,7 +300,7 @@ class Renderer:
                            shading=shading, model=model, supersample=k, width=W, height=H,
                            phong_parameters=self.phong_parameters,
                            backend=jit.name, effects=self.effects.as_dict(), shadow_maps=maps, pre_pass=pre_pass,
-                           depth_test=_depth_test(vis)))
+                           depth_test=_depth_test(vis), wide=len(vis.wide)))
         if buffers:
             frame.buffers = _buffers(jit, terms, surf, vis, H, W, k)
         return frame

@@ -120,17 +120,20 @@ def test_frames_with_wide_triangles_equal_the_walked_ones_bit_for_bit():
     """Every shading's image and buffers, with wide triangles fetched by selects (no gather where
     nothing was walked) and with every triangle walked and gathered: the same bits. Scenes: the
     full-screen quad alone (nothing walked), a sphere over a floor (both paths), and a hard case
-    of 6 wide triangles, some cut by the near plane."""
+    of 6 wide triangles, some cut by the near plane. Each frame's stats say how many triangles
+    took the wide path: all the wide ones, or none where max_wide is 0."""
     sphere_floor = phong.parse_scene(scene_doc(
         camera=camera_at((0, 1, 4), target=(0, 0, 0), fov=40, size=48), materials=[lambertian(0.5)],
         objects=[sphere(subdivisions=3), plane(center=(0, -1, 0), normal=(0, 1, 0), size=(8, 8))],
         lights=[{"type": "point", "position": [1, 3, 2], "intensity": 5}]))
-    scenes = [overlapping_quads(1, size=40), sphere_floor, phong.load_scene(HARD / "opposite-normals.toml")]
-    for scene in scenes:
+    scenes = [(overlapping_quads(1, size=40), 2), (sphere_floor, 2),
+              (phong.load_scene(HARD / "opposite-normals.toml"), 6)]
+    for scene, wide_triangles in scenes:
         fast, walked = phong.Renderer(scene), phong.Renderer(scene)
         walked.max_wide = 0
         for shading in ("flat", "gouraud", "phong"):
             a, b = fast.render(shading, buffers=True), walked.render(shading, buffers=True)
+            assert (a.stats["wide"], b.stats["wide"]) == (wide_triangles, 0), (scene.name, shading)
             assert np.array_equal(a.image, b.image), (scene.name, shading)
             assert (a.image[a.buffers["object"] == -1] == 0).all()
             for name in ("object", "triangle", "depth", "normal", "diffuse"):
