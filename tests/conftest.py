@@ -1,6 +1,8 @@
-"""Shared fixtures: a scene file that uses every key of the format, a tiny renderable one, a mesh."""
+"""Shared fixtures: a scene file that uses every key of the format, a tiny renderable one, a mesh;
+and the session's closing count of busy-machine skips (tests/busy.py)."""
 import pytest
 
+from tests import busy
 from tests.builders import POINT, material, one_sphere, sphere, toml_text
 from tests.meshes import TETRA_OBJ
 
@@ -221,3 +223,17 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         yield b
         b.close()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = yield
+    busy.note(report, call)
+    return report
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_terminal_summary(terminalreporter):
+    # around the terminal's own summary, so the count comes after the short test summary (-ra)
+    yield
+    busy.summary(terminalreporter)

@@ -24,6 +24,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from tests.builders import TEST_SCENES
+from tests.busy import skip_busy
 from tests.validation.history.conftest import one_drjit_thread, phong_validate
 from tests.validation.history.faults import scaled_material, slower_phong_shading
 from validation.history import compare as C
@@ -141,7 +142,7 @@ def test_a_thirty_percent_slower_pass_is_flagged(runs):
             runs.run(base, UNCHANGED - 1)
             runs.slower_pair(base, slower)
     else:
-        pytest.skip(f"the machine was too busy to time a 30 % change, three times: {shade.note}")
+        skip_busy(f"the machine was too busy to time a 30 % change, three times: {shade.note}")
     assert shade.verdict == "slower" and shade.regression, shade
     assert 1.2 < shade.statistic["ratio"] < 1.45 and shade.statistic["p"] < 0.002
     # nothing but the timings of Phong-shaded renders (the busy loop may slow their other passes a

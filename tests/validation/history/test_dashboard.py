@@ -26,6 +26,7 @@ import pytest
 
 from tests.browser import open_page
 from tests.builders import ARTIFACTS, TEST_SCENES
+from tests.busy import skip_busy
 from tests.validation.history.conftest import one_drjit_thread, phong_validate
 from tests.validation.history.faults import scaled_material, slower_phong_shading
 from validation.history.dashboard import build
@@ -167,7 +168,7 @@ def on_a_quiet_machine(histories, check) -> None:
         problems.append((problem, busy_fraction(b)))
     text = "; ".join(f"{p} ({100 * f:.0f} % of the timing points busy)" for p, f in problems)
     if all(f > BUSY_LIMIT for _, f in problems):
-        pytest.skip(f"the machine was too busy to time, {TIMING_ATTEMPTS} times: {text}")
+        skip_busy(f"the machine was too busy to time, {TIMING_ATTEMPTS} times: {text}")
     pytest.fail(text)
 
 
