@@ -10,6 +10,11 @@ OUT    ?= out
 # Chromium for the report's browser test, Mesa's EGL/llvmpipe for `phong-validate bench`, and
 # PostgreSQL's server for the run history's tests (a throw-away server on a Unix socket).
 APT_PACKAGES := libllvm19 chromium libegl1 libegl-mesa0 libgl1-mesa-dri postgresql
+# And, without their recommends (fonts, dvisvgm, mupdf: 341 MB in all), the smallest TeX that compiles
+# the LaTeX tables for their test: pdflatex (texlive-latex-base) and booktabs (texlive-latex-recommended,
+# the only package the tables use): 48 MB to fetch, 151 MB installed (about 210 MB on disk with the
+# formats it builds), 40 to 80 s on 2 shared cores.
+APT_PACKAGES_NO_RECOMMENDS := texlive-latex-base texlive-latex-recommended
 
 .PHONY: setup system-deps test lint render report bench clean
 
@@ -23,19 +28,23 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 system-deps:
-	@missing=""; \
+	@missing=""; lean=""; \
 	$(PYTHON) phong/backend.py --find-llvm >/dev/null 2>&1 || missing="$$missing libllvm19"; \
 	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
 	ls /usr/lib/*/libEGL_mesa.so.0 >/dev/null 2>&1 || missing="$$missing libegl1 libegl-mesa0 libgl1-mesa-dri"; \
 	ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || missing="$$missing postgresql"; \
-	if [ -n "$$missing" ]; then \
+	{ command -v pdflatex && kpsewhich booktabs.sty; } >/dev/null 2>&1 || lean=" $(APT_PACKAGES_NO_RECOMMENDS)"; \
+	if [ -n "$$missing$$lean" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    echo "installing Debian packages:$$missing"; \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	    echo "installing Debian packages:$$missing$$lean"; \
+	    export DEBIAN_FRONTEND=noninteractive; apt-get update -qq && \
+	    { [ -z "$$missing" ] || apt-get install -y -qq $$missing >/dev/null; } && \
+	    { [ -z "$$lean" ] || apt-get install -y -qq --no-install-recommends $$lean >/dev/null; }; \
 	  else \
-	    echo "error: missing system packages:$$missing" >&2; \
-	    echo "       install them with: sudo apt-get install$$missing" >&2; \
-	    echo "       (Dr.Jit needs a shared libLLVM >= 17; 15 and 16 crash, 14 is refused)" >&2; \
+	    echo "error: missing system packages:$$missing$$lean" >&2; \
+	    [ -z "$$missing" ] || echo "       install them with: sudo apt-get install$$missing" >&2; \
+	    [ -z "$$lean" ] || echo "       install them with: sudo apt-get install --no-install-recommends$$lean" >&2; \
+	    [ -z "$$missing" ] || echo "       (Dr.Jit needs a shared libLLVM >= 17; 15 and 16 crash, 14 is refused)" >&2; \
 	    exit 2; \
 	  fi; \
 	fi

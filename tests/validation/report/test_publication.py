@@ -134,7 +134,8 @@ def compile_latex(tex: str):
         assert r.returncode == 0, r.stdout[-2000:]
 
 
-@pytest.mark.skipif(not shutil.which("pdflatex"), reason="no pdflatex here (apt-get install texlive-latex-base)")
+@pytest.mark.skipif(not shutil.which("pdflatex"), reason="no pdflatex here (make system-deps installs it: "
+                    "apt-get install --no-install-recommends texlive-latex-base texlive-latex-recommended)")
 def test_latex_tables_compile():
     t = Table([Column("rung", "Render", text=True), Column("rel_mse", "relMSE"), Column("t", "Time", "ms"),
                Column("f", "Within noise", "%", scale=100.0)],
