@@ -7,13 +7,17 @@ Every file is written through :func:`atomic_write` (the harness's reports, figur
 the content goes to a temporary name in the destination's folder, which ``os.replace`` then moves
 onto the destination in one step. A reader sees the old file or the new one, never a half-written
 one, and a failed write leaves nothing behind (the temporary file is removed). The file gets the
-usual permissions of a new file, 0666 & ~umask (not mkstemp's 0600). ``fsync=True`` also flushes
-the file to the disk before the rename, for files that must survive a crash, not only a failure.
+usual permissions of a new file, 0666 & ~umask: the temporary file is created with mode 0666 and
+the kernel masks it with the umask, which this module never reads or sets (Python reads it only by
+setting it, for every thread of the process at once: a Dask worker's other tasks too).
+``fsync=True`` also flushes the file to the disk before the rename, for files that must survive a
+crash, not only a failure.
 """
 from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 import tempfile
 from pathlib import Path
 
@@ -25,18 +29,16 @@ class ImageError(ValueError):
 
 
 def atomic_write(path, write, *, fsync: bool = False) -> None:
-    """Write ``path`` all at once: ``write(tmp)`` writes the content to ``tmp``, a temporary file
-    in the same folder (by name, closing what it opens), which then replaces ``path``.
+    """Write ``path`` all at once: ``write(tmp)`` writes the content to ``tmp``, a new empty file
+    in the same folder (by name, in place, closing what it opens), which then replaces ``path``.
 
     The folder is created if needed. On any exception, from ``write`` too, the temporary file is
     removed and the exception propagates; ``path`` is left as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
+    tmp = _new_file_beside(path)
     try:
         write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a written file is for everyone
         if fsync:
             # write() closed its file, so its data sit in the OS's cache: flush them to the disk
             # before the rename can make the new name point at them
@@ -52,10 +54,18 @@ def atomic_write(path, write, *, fsync: bool = False) -> None:
         raise
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _new_file_beside(path: Path) -> str:
+    """A new empty file ``.STEM.RANDOM.SUFFIX`` in ``path``'s folder, made as mkstemp makes one
+    (O_EXCL: never someone else's file) but with mode 0666, which the kernel masks with the umask."""
+    for _ in range(tempfile.TMP_MAX):
+        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(6)}{path.suffix}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return str(tmp)
+    raise FileExistsError(f"{path.parent}: no free temporary name after {tempfile.TMP_MAX} tries")
 
 
 def _check(image) -> np.ndarray:
