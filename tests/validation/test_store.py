@@ -1,12 +1,16 @@
-"""validation/store.py: atomic files and folders, stale staging folders, the content-addressed cache."""
+"""validation/store.py: atomic files and folders, stale staging folders, the content-addressed cache;
+their files and folders get the usual modes from many threads at once."""
 import json
 import os
 import subprocess
 import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
+from tests.permissions import TEST_UMASK, UmaskWatch, current_umask, modes, umask_set_to
 from validation import store
 
 
@@ -55,6 +59,44 @@ def test_atomic_write_leaves_the_old_file_when_writing_fails(tmp_path):
     with pytest.raises(ValueError):
         store.write_json(path, {"v": float("nan")})          # never a NaN in a JSON file
     assert json.loads(path.read_text()) == {"v": 1}
+
+
+RUNS = 6      # per thread
+
+
+def _a_run_and_its_cache(folder, start: threading.Barrier) -> None:
+    """What a task of a Dask worker writes: a report staged and committed into OUTDIR (files in a
+    sub-folder too), and cache entries stored under their lock."""
+    cache = store.Cache("references", root=folder / "cache")
+    start.wait()
+    for i in range(RUNS):
+        with store.Staging(folder / f"out-{i}") as st:
+            store.write_json(st.root / "scene" / "data.json", {"i": i})
+            store.write_text(st.root / "metrics.json", "{}")
+            st.commit()
+        key = store.digest([str(folder), i])
+        with cache.lock(key):
+            cache.store(key, {"i": i}, image=np.full((2, 2), float(i)))
+
+
+def test_staged_reports_and_cache_entries_from_eight_threads_get_the_usual_modes(tmp_path):
+    """8 threads stage and commit reports and store cache entries at once, while another reads the
+    umask from /proc/self/status: it never changes, every file (committed, cache entry, lock) is
+    0666 & ~umask and every folder 0777 & ~umask (the staging folder, mkdtemp's 0700, is not one of
+    them: its files move out of it, and it is removed)."""
+    start = threading.Barrier(8)
+    with umask_set_to(TEST_UMASK), UmaskWatch() as watch:
+        with ThreadPoolExecutor(8) as pool:
+            for f in [pool.submit(_a_run_and_its_cache, tmp_path / f"t{n}", start) for n in range(8)]:
+                f.result()
+        assert current_umask() == TEST_UMASK
+    assert watch.reads > 0 and watch.seen == {TEST_UMASK}
+    assert modes(tmp_path) == {"files": {0o666 & ~TEST_UMASK}, "folders": {0o777 & ~TEST_UMASK}}
+    t3 = tmp_path / "t3"
+    assert sorted(p.relative_to(t3).as_posix() for p in t3.rglob("*") if p.is_file() and "cache" not in p.parts) == \
+        sorted(f"out-{i}/{f}" for i in range(RUNS) for f in ("metrics.json", "scene/data.json"))
+    assert len(list((t3 / "cache" / "references").glob("*.npz"))) == RUNS
+    assert store.Cache("references", root=t3 / "cache").load(store.digest([str(t3), 5]))["image"][0, 0] == 5.0
 
 
 def test_digest_is_canonical_and_sensitive():
