@@ -1,7 +1,9 @@
 """Where the work runs: this process (the default), a LocalCluster of N worker processes on this
-machine (``--workers N``), or an existing Dask scheduler (``--cluster tcp://HOST:PORT``).
+machine (``--workers N``), or an existing Dask scheduler (``--cluster tls://HOST:PORT`` with this
+client's certificates, validation.cluster.security; or ``tcp://HOST:PORT``, which lets anyone in).
 
     pool = connect(workers=2)                 # None when neither is asked for: run in-process
+    pool = connect(address="tls://10.0.0.5:8786", tls=TlsFiles("ca.pem", "me.pem", "me.key"))
     with pool:
         futures = [pool.submit(fn, *args, label=name, tag=i) for i, ... in enumerate(...)]
         for out in pool.results(futures, "scenes", note=lambda value: value["verdict"]):
@@ -15,7 +17,8 @@ stored or used (reference entries, fits), and prints the workers' warnings once 
 comes back as an :class:`Outcome` with its one-line ``error``; a worker that dies (killed, out of
 memory) has its task rerun on another by the scheduler, up to Dask's
 ``distributed.scheduler.allowed-failures`` times (3), after which the task is an error too.
-Losing the scheduler, or failing to reach it, is a :class:`validation.errors.ClusterError` (exit 2);
+Losing the scheduler, failing to reach it, or a TLS handshake that either side refuses, is a
+:class:`validation.errors.ClusterError` (exit 2);
 Ctrl-C cancels the tasks; either way the caller's staging folder is dropped and OUTDIR stays as it
 was.
 
@@ -38,6 +41,7 @@ from pathlib import Path
 import drjit as dr
 
 from validation.cluster import tasks
+from validation.cluster.security import TlsFiles, client_security, tls_failure, warn_if_open
 from validation.errors import ClusterError
 from validation.progress import rich_progress
 from validation.store import Cache, cache_dir
@@ -218,11 +222,15 @@ def _import():
 
 
 def connect(workers: int | None = None, address: str | None = None, cache: str | None = None,
-            figure_style: str = "screen") -> Pool | None:
+            figure_style: str = "screen", tls: TlsFiles | None = None) -> Pool | None:
     """The pool for ``--workers N`` or ``--cluster ADDRESS``; None for neither (run in-process).
-    ``cache``: ``--cache DIR``, the folder the workers use (None: each its own ``$PHONG_CACHE``)."""
+    ``cache``: ``--cache DIR``, the folder the workers use (None: each its own ``$PHONG_CACHE``);
+    ``tls``: ``--tls-ca-file``, ``--tls-cert``, ``--tls-key`` for a tls:// ADDRESS."""
     if workers is None and address is None:
         return None
+    if address is None and tls is not None and tls.given():
+        raise ClusterError("--tls-ca-file, --tls-cert and --tls-key are for --cluster tls://HOST:PORT; a LocalCluster "
+                           "(--workers) listens on 127.0.0.1 only")
     cache = str(Path(cache).expanduser().absolute()) if cache is not None else None   # the workers' cwd is another
     distributed = _import()
     # this process reports what goes wrong in one line (a lost scheduler: exit 2), never Dask's tracebacks;
@@ -230,25 +238,40 @@ def connect(workers: int | None = None, address: str | None = None, cache: str |
     for name in ["distributed", *[n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]]:
         logging.getLogger(name).setLevel(logging.CRITICAL)
     if workers is not None:
-        port = DEFAULT_DASHBOARD_PORT if _free(DEFAULT_DASHBOARD_PORT) else 0
-        # the client's Dr.Jit thread count, not a share of the cores: the native renderer's images depend
-        # on it in their last bits (its box filter's sums split by thread), and a run must give this
-        # process's results; the workers then compete for the cores, which their machine key says
-        threads = dr.thread_count()
-        try:
-            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                               host="127.0.0.1", dashboard_address=f"127.0.0.1:{port}",
-                                               silence_logs=logging.ERROR)
-            client = distributed.Client(cluster, set_as_default=False)
-        except Exception as e:  # noqa: BLE001 - whatever stops the processes from starting, in one line
-            raise ClusterError(f"--workers {workers}: cannot start a LocalCluster ({type(e).__name__}: {e})") from None
-        pool = Pool(client, cluster, "local", cluster.scheduler_address, cache, threads, figure_style, workers)
+        pool = _local_cluster(distributed, workers, cache, figure_style)
     else:
-        try:
-            client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except Exception as e:  # noqa: BLE001 - OSError, TimeoutError and Dask's own, in one line
-            raise ClusterError(f"--cluster {address}: cannot reach the Dask scheduler ({' '.join(str(e).split())})") \
-                from None
-        pool = Pool(client, None, "scheduler", address, cache, None, figure_style)
+        pool = Pool(_client(distributed, address, tls), None, "scheduler", address, cache, None, figure_style)
     pool.announce()
     return pool
+
+
+def _local_cluster(distributed, workers: int, cache: str | None, figure_style: str) -> Pool:
+    port = DEFAULT_DASHBOARD_PORT if _free(DEFAULT_DASHBOARD_PORT) else 0
+    # the client's Dr.Jit thread count, not a share of the cores: the native renderer's images depend
+    # on it in their last bits (its box filter's sums split by thread), and a run must give this
+    # process's results; the workers then compete for the cores, which their machine key says
+    threads = dr.thread_count()
+    try:
+        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                           host="127.0.0.1", dashboard_address=f"127.0.0.1:{port}",
+                                           silence_logs=logging.ERROR)
+        client = distributed.Client(cluster, set_as_default=False)
+    except Exception as e:  # noqa: BLE001 - whatever stops the processes from starting, in one line
+        raise ClusterError(f"--workers {workers}: cannot start a LocalCluster ({type(e).__name__}: {e})") from None
+    return Pool(client, cluster, "local", cluster.scheduler_address, cache, threads, figure_style, workers)
+
+
+def _client(distributed, address: str, tls: TlsFiles | None):
+    """A Client of the scheduler at ``address``, with this client's certificates for tls://."""
+    security = client_security(address, tls)
+    warn_if_open(address)
+    try:
+        return distributed.Client(address, timeout=CONNECT_TIMEOUT_S, security=security, set_as_default=False)
+    except Exception as e:  # noqa: BLE001 - OSError, TimeoutError and Dask's own, in one line
+        refused = tls_failure(e)
+        if refused is not None:
+            raise ClusterError(f"--cluster {address}: the TLS handshake failed ({refused}): the scheduler lets in "
+                               f"only certificates signed by its CA, and this client trusts only a scheduler "
+                               f"signed by --tls-ca-file") from None
+        raise ClusterError(f"--cluster {address}: cannot reach the Dask scheduler ({' '.join(str(e).split())})") \
+            from None

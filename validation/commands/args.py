@@ -3,14 +3,17 @@ type, and the limits are the scene loader's (phong.scene), never copies of them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
 import re
 
 from phong.cli import positive_int
 from phong.scene import MAX_SUPERSAMPLE
+from validation.cluster.security import TlsFiles
 from validation.publish.style import DEFAULT_STYLE, STYLES
 
 __all__ = ["positive_int", "non_negative_int", "supersample", "spp", "add_figure_style", "commit_sha",
-           "scheduler_address", "add_cluster"]
+           "scheduler_address", "readable_file", "add_cluster"]
 
 
 def _integer(text: str, what: str) -> int:
@@ -59,26 +62,55 @@ def commit_sha(text: str) -> str:
 
 
 def scheduler_address(text: str) -> str:
-    """A Dask scheduler's address: ``tcp://HOST:PORT`` (or tls://, ucx://, ws://, wss://), or
-    ``HOST:PORT`` for tcp://."""
+    """A Dask scheduler's address: ``tls://HOST:PORT`` or ``tcp://HOST:PORT`` (or ucx://, ws://,
+    wss://), or ``HOST:PORT`` for tcp://."""
     if re.fullmatch(r"[^\s:/]+:\d{1,5}", text):
         return f"tcp://{text}"
     if not re.fullmatch(r"(tcp|tls|ucx|ws|wss)://[^\s/]+:\d{1,5}", text):
-        raise argparse.ArgumentTypeError(f"expected a scheduler address tcp://HOST:PORT, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a scheduler address tcp://HOST:PORT or tls://HOST:PORT, "
+                                         f"got {text!r}")
     return text
 
 
+def readable_file(text: str) -> str:
+    """The path of a file this process can read (as given)."""
+    if not os.path.isfile(text):
+        raise argparse.ArgumentTypeError(f"{text}: no such file")
+    if not os.access(text, os.R_OK):
+        raise argparse.ArgumentTypeError(f"{text}: cannot read it (permission denied)")
+    return text
+
+
+class _TlsFile(argparse.Action):
+    """One of --tls-ca-file, --tls-cert, --tls-key: into ``args.tls``, a TlsFiles (its field: ``const``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        namespace.tls = dataclasses.replace(namespace.tls or TlsFiles(), **{self.const: values})
+
+
 def add_cluster(parser, unit: str) -> None:
-    """``--workers N | --cluster ADDRESS`` and ``--cache DIR`` (validation.cluster): where the
-    command's units of work (``unit``: "scene", "sweep point", ...) run, and the cache they use."""
+    """``--workers N | --cluster ADDRESS``, ``--cache DIR`` and, for a tls:// ADDRESS, ``--tls-ca-file``,
+    ``--tls-cert``, ``--tls-key`` (validation.cluster): where the command's units of work (``unit``:
+    "scene", "sweep point", ...) run, and the cache they use. ``args.tls``: a TlsFiles, or None."""
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--workers", type=positive_int, metavar="N",
                        help=f"run each {unit} as a task on a Dask LocalCluster of N worker processes on this "
                             f"machine (127.0.0.1); default: in this process")
-    group.add_argument("--cluster", type=scheduler_address, metavar="tcp://HOST:PORT",
+    group.add_argument("--cluster", type=scheduler_address, metavar="tls://HOST:PORT",
                        help=f"run each {unit} as a task on the Dask scheduler at this address (started with "
-                            f"`dask scheduler`, its workers with `dask worker ADDRESS --nthreads 1`)")
+                            f"`dask scheduler`, its workers with `dask worker ADDRESS --nthreads 1`); tls:// with "
+                            f"the certificates below; a tcp:// scheduler lets in anyone who reaches it: keep it on "
+                            f"a trusted network")
     parser.add_argument("--cache", metavar="DIR",
                         help="the reference cache (default $PHONG_CACHE, else ~/.cache/phong-validation); with "
                              "--cluster, the folder every worker uses, shared storage or not (without it, each "
                              "worker's own $PHONG_CACHE); what a worker renders also lands in this process's cache")
+    parser.set_defaults(tls=None)
+    for flag, field, what in (("--tls-ca-file", "ca_file", "the CA certificates (PEM) that signed the scheduler's "
+                                                          "certificate, and this client's"),
+                              ("--tls-cert", "cert", "this client's certificate (PEM), signed by that CA"),
+                              ("--tls-key", "key", "its private key (PEM), unless the certificate's file holds it")):
+        parser.add_argument(flag, action=_TlsFile, const=field, dest="tls", default=argparse.SUPPRESS,
+                            type=readable_file, metavar="FILE",
+                            help=f"with --cluster tls://: {what}; default: Dask's configuration "
+                                 f"(distributed.comm.tls.*)")

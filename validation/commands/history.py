@@ -94,7 +94,7 @@ def command(args) -> int:
     print(f"history: {len(commits)} commit(s) of {args.range} in {repo}, recorded into {args.history}"
           f"{f' as branch {branch}' if branch else ''}", flush=True)
     from validation.cluster.client import connect
-    pool = connect(args.workers, args.cluster, args.cache)
+    pool = connect(args.workers, args.cluster, args.cache, tls=args.tls)
     if pool is None:
         from validation.store import using_cache
         with using_cache(args.cache):

@@ -150,7 +150,7 @@ def _command(args) -> int:
                               cache=not args.no_cache, must_pass=args.must_pass, timing_runs=args.timing_runs)
     t0 = time.perf_counter()
     with warnings_to_stderr(), Staging(outdir) as staging, figures.style(args.figure_style):
-        pool = connect(args.workers, args.cluster, args.cache, args.figure_style)
+        pool = connect(args.workers, args.cluster, args.cache, args.figure_style, tls=args.tls)
         with pool or contextlib.nullcontext():
             if pool is None:
                 with SceneProgress(len(scenes)) as progress:

@@ -121,7 +121,7 @@ def _command(args) -> int:
                                    cache=not args.no_cache, timing_runs=args.timing_runs)
     with warnings_to_stderr(), figures.style(args.figure_style):
         try:
-            pool = connect(args.workers, args.cluster, args.cache, args.figure_style)
+            pool = connect(args.workers, args.cluster, args.cache, args.figure_style, tls=args.tls)
             with pool or contextlib.nullcontext():
                 results = study.run(variants, keys, settings, out, sources, renderers, progress_factory=SceneProgress,
                                     pool=pool)

@@ -41,7 +41,7 @@ def _command(args) -> int:
         phong.geometry.scene_geometry(s)          # a bad mesh fails here, before anything is written
     out = Path(args.output)
     with warnings_to_stderr(), figures.style(args.figure_style):
-        pool = connect(args.workers, args.cluster, args.cache, args.figure_style)
+        pool = connect(args.workers, args.cluster, args.cache, args.figure_style, tls=args.tls)
         if pool is not None:
             with pool:
                 results = sweep.sweeps_on(pool, scenes, quick=args.quick, runs=args.runs, cache=not args.no_cache)
