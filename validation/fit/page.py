@@ -29,7 +29,7 @@ import numpy as np
 
 from phong.image import srgb
 from validation.fit import directions, objective
-from validation.publish import figures, numbers
+from validation.publish import figures, html, numbers
 from validation.publish.style import STYLES as FIGURE_STYLES
 from validation.store import write_text
 
@@ -136,10 +136,9 @@ def residual_figure(path: Path, title: str, fits: dict, truth, n: int = 90) -> f
 
 
 def _environment() -> jinja2.Environment:
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader([str(TEMPLATES), str(REPORT_TEMPLATES)]),
-                             autoescape=True, trim_blocks=True, lstrip_blocks=True,
-                             undefined=jinja2.StrictUndefined)
-    env.filters.update(fmt=numbers.number, rgb=lambda v: " ".join(numbers.number(x, 3) for x in v))
+    """The fit's templates, then the report's (its style sheet), in the harness's environment."""
+    env = html.environment(TEMPLATES, REPORT_TEMPLATES)
+    env.filters.update(rgb=lambda v: " ".join(numbers.number(x, 3) for x in v))
     return env
 
 

@@ -31,7 +31,6 @@ blue darker, red brighter, over a symmetric range rounded up to 1, 2 or 5 x 10^n
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import re
 import shutil
 from collections import OrderedDict, defaultdict
@@ -305,15 +304,10 @@ def _ms3(x) -> str:
 
 
 def _env():
-    env = environment()
-    env.loader.searchpath.insert(0, str(TEMPLATES))
+    """The dashboard's templates before the report's (its style sheet), with the dashboard's filters."""
+    env = environment(TEMPLATES)
     env.filters.update(sparkline=_sparkline, short=lambda c: (c or "–")[:10], slug=slug, ms3=_ms3)
     return env
-
-
-def _json_script(data) -> Markup:
-    """JSON for a <script type="application/json"> (no '</' inside)."""
-    return Markup(json.dumps(data, sort_keys=True).replace("</", "<\\/"))
 
 
 def write_site(doc: dict, history, outdir, images: int = IMAGES) -> Path:
@@ -332,8 +326,7 @@ def write_site(doc: dict, history, outdir, images: int = IMAGES) -> Path:
             page = {"scene": sc["name"], "series": own, "runs": doc["runs"], "groups": doc["groups"],
                     "machines": doc["machines"], "images": pics, "method": doc["method"],
                     "images_kept": images}
-            html = env.get_template("dashboard_scene.html").render(doc=doc, scene=sc, data=_json_script(finite(page)),
-                                                                   series=own)
+            html = env.get_template("dashboard_scene.html").render(doc=doc, scene=sc, data=finite(page), series=own)
             write_text(root / sc["page"], html)
         write_json(root / "dashboard.json", doc)
         write_text(root / "index.html", env.get_template("dashboard_index.html").render(doc=doc))

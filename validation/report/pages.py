@@ -17,7 +17,7 @@ import jinja2
 from markupsafe import Markup
 
 from validation.measure.regions import REGION_TEXT
-from validation.publish import numbers
+from validation.publish import html
 from validation.report import figures, report_tables
 from validation.store import write_json, write_text
 
@@ -26,12 +26,12 @@ __all__ = ["write_report", "environment", "TEMPLATES"]
 TEMPLATES = Path(__file__).parent / "templates"
 
 
-def environment() -> jinja2.Environment:
-    """The templates' environment, with the report's number filters."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=True,
-                             trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
-    env.filters.update(fmt=numbers.number, ms=numbers.duration, pct=numbers.percent,
-                       tojson_compact=lambda x: json.dumps(x, sort_keys=True))
+def environment(*first: Path) -> jinja2.Environment:
+    """A new environment of the report's templates (validation.publish.html), with the report's
+    filters and globals; the templates of ``first`` (another page's folders) are looked up before
+    the report's, so that those pages can include the report's style sheet and macros."""
+    env = html.environment(*first, TEMPLATES)
+    env.filters.update(tojson_compact=lambda x: json.dumps(x, sort_keys=True))
     env.globals.update(gradient=figures.css_gradient, REGION_TEXT=REGION_TEXT)
     return env
 
