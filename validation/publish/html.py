@@ -30,8 +30,9 @@ _SCRIPT_ESCAPES = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026"
 
 def script_json(data) -> Markup:
     """``data`` as JSON (keys sorted) that is safe anywhere inside a ``<script>`` element: <, >, &,
-    U+2028 and U+2029 as \\u escapes."""
-    return Markup(json.dumps(data, sort_keys=True).translate(_SCRIPT_ESCAPES))
+    U+2028 and U+2029 as \\u escapes. NaN or an infinity is a ValueError (JSON.parse would refuse
+    the page's data): the caller writes them as null first."""
+    return Markup(json.dumps(data, sort_keys=True, allow_nan=False).translate(_SCRIPT_ESCAPES))
 
 
 def environment(*folders: Path | str) -> jinja2.Environment:

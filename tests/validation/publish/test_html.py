@@ -38,3 +38,8 @@ def test_an_environment_with_other_folders_leaves_the_reports_own_alone(tmp_path
     assert "body" in mine.get_template("mine.html").render()        # the report's style sheet, found second
     with pytest.raises(jinja2.TemplateNotFound, match="mine.html"):
         pages.environment().get_template("mine.html")
+
+
+def test_script_json_refuses_what_json_parse_would():
+    with pytest.raises(ValueError, match="Out of range float values are not JSON compliant"):
+        script_json({"x": float("nan")})
