@@ -10,10 +10,14 @@ One sub-package a job:
     validation.report     metrics.json, the HTML pages and their figures
     validation.perf       the benchmark against Mesa's llvmpipe, sweeps of accuracy against time
     validation.research   studies: the ladder across a grid of a scene's parameters
+    validation.history    the run history: recording, compare, the dashboard, the backfill
+    validation.builds     a commit checked out in a worktree of its own with its environment, run there
     validation.commands   ``phong-validate``: one module per subcommand
 
 and beside them ``errors`` (HarnessError and its kinds), ``store`` (atomic writes, the cache),
-``progress`` (progress bars) and ``suite`` (loading and checking the scenes of a run).
+``progress`` (progress bars), ``suite`` (loading and checking the scenes of a run), ``machine``
+(the machine and the code a run measured on) and ``masking`` (a URL's password hidden wherever
+it is shown or recorded).
 
     from validation.mitsuba.reference import render_reference    # mean + stderr, cached
     from validation.measure.agreement import agreement_of         # per-pixel z-test, native vs reference

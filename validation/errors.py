@@ -12,11 +12,12 @@ an OSError) into one line on stderr and exit status 2; anything else is a bug an
 | StoreError         | the output folder or the cache cannot be written                      |
 | HistoryError       | the run history cannot be opened, read or written, or a run it names is missing |
 | ClusterError       | the Dask scheduler cannot be reached or was lost, or a worker cannot run the harness |
+| BuildError         | a commit cannot be checked out, or its environment cannot be made      |
 """
 from __future__ import annotations
 
 __all__ = ["HarnessError", "CliError", "MitsubaSceneError", "ReferenceError", "BenchError", "StoreError",
-           "HistoryError", "ClusterError"]
+           "HistoryError", "ClusterError", "BuildError"]
 
 
 class HarnessError(Exception):
@@ -49,3 +50,7 @@ class HistoryError(HarnessError):
 
 class ClusterError(HarnessError):
     """The Dask scheduler cannot be reached, or the connection to it was lost (validation.cluster)."""
+
+
+class BuildError(HarnessError):
+    """A commit cannot be checked out into a worktree, or its environment made (validation.builds)."""

@@ -8,7 +8,9 @@ the Dr.Jit backend and the Dr.Jit, Mitsuba and phong versions, and, for a worker
 of N > 1 processes (validation.cluster: they share the machine's cores), that N
 (:func:`share_cores`); the run history compares timings only between runs of one key.
 :func:`here` is what a scene's timings record of the process that measured them (a cluster
-worker's, in a distributed run): its key, host, process id and CPUs.
+worker's, in a distributed run): its key, host, process id and CPUs. :func:`source_digest` names
+the code itself: a SHA-256 of the source of packages, modules and functions (the key of a cached
+result that code computed; what a cluster's workers must run the same of).
 
 :func:`speed_probe` times a fixed Dr.Jit workload that owes nothing to the renderer (a few
 transcendental operations and a scatter-add over 65,536 lanes, the kind of kernel a frame
@@ -19,11 +21,13 @@ process holds one), and a pass of the renderer moves with it.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import os
 import platform
 import socket
 import time
+from pathlib import Path
 
 import drjit as dr
 import mitsuba as mi
@@ -34,7 +38,7 @@ import validation
 from phong.backend import types_for
 
 __all__ = ["cpu_name", "environment", "machine_key", "here", "share_cores", "shared_by", "SHARED_BY_ENV", "speed_probe",
-           "MACHINE_KEY_FIELDS"]
+           "source_digest", "MACHINE_KEY_FIELDS", "SOURCE_FILES"]
 
 #: what a machine key is made of: (section of environment(), field); and the backend
 MACHINE_KEY_FIELDS = (("machine", "processor"), ("machine", "cpu_count"), ("machine", "drjit_threads"),
@@ -101,6 +105,31 @@ def machine_key(env: dict | None, backend: str) -> str:
     if env.get("machine", {}).get("shared_by"):         # only then: a lone process's key is as it always was
         parts["machine.shared_by"] = env["machine"]["shared_by"]
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+
+
+#: a package's files that make its results (what :func:`source_digest` reads of a package)
+SOURCE_FILES = ("*.py", "*.html", "*.css", "*.json", "*.mako")
+
+
+def source_digest(*code) -> str:
+    """SHA-256 of the source of ``code``, in order: of a package, every file of SOURCE_FILES under
+    it (its path below the package's folder, a NUL, its bytes; files sorted); of a module, class or
+    function, its source text, or, where there is none (a frozen install), its name and the
+    harness's version."""
+    h = hashlib.sha256()
+    for obj in code:
+        if hasattr(obj, "__path__"):           # a package: its files
+            root = Path(obj.__file__).parent
+            files = sorted({p for pattern in SOURCE_FILES for p in root.rglob(pattern) if "__pycache__" not in p.parts})
+            for p in files:
+                h.update(f"{obj.__name__}/{p.relative_to(root).as_posix()}\0".encode())
+                h.update(p.read_bytes())
+            continue
+        try:
+            h.update(inspect.getsource(obj).encode())
+        except (OSError, TypeError):
+            h.update(f"{obj.__name__}@{validation.__version__}".encode())
+    return h.hexdigest()
 
 
 def here(backend: str = "llvm") -> dict:

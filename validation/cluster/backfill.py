@@ -3,16 +3,16 @@
     with connect(workers=2) as pool:
         result = backfill_on(pool, commits, work)     # work: validation.history.backfill.CommitRun
 
-A commit is one task: on a worker, ``CommitRun(collect=True)`` checks the commit out into a git
-worktree of the repository (at the client's path: shared storage, or the same clone in the same
-place on every machine), makes or reuses its environment, runs the suite with the commit's own
-code, and returns the report's metrics.json and EXR files, or why it failed. The workers write no
-database: the client records each commit as its task finishes, one transaction a commit (the
-report's rows with its own reader: validation.history.record.record_run; a failure as a gap), so
-an SQLite history needs no shared storage and a server's sees one writer. A commit already
-recorded on the machine of one of the cluster's workers (CPU model, core count, backend) is
-skipped before anything is submitted. Ctrl-C, or losing the scheduler, stops the backfill: what
-was recorded stays, nothing of the commits in flight.
+A commit is one task: on a worker, ``CommitRun(collect=True)`` checks the commit out as a build
+(validation.builds): a git worktree of the repository (at the client's path: shared storage, or the
+same clone in the same place on every machine) with its environment, made or reused; it runs the
+suite with the commit's own code, and returns the report's metrics.json and EXR files, or why it
+failed. The workers write no database: the client records each commit as its task finishes, one
+transaction a commit (the report's rows with its own reader: validation.history.record.record_run; a
+failure as a gap), so an SQLite history needs no shared storage and a server's sees one writer. A
+commit already recorded on the machine of one of the cluster's workers (CPU model, core count,
+backend) is skipped before anything is submitted. Ctrl-C, or losing the scheduler, stops the
+backfill: what was recorded stays, nothing of the commits in flight.
 
 On a LocalCluster of N workers the N commits that run at once share the machine's cores; their
 runs' machine key says so (validation.machine.shared_by), so their timings compare with each
@@ -26,9 +26,7 @@ import tempfile
 from pathlib import Path
 
 from validation.errors import HistoryError
-from validation.history.backfill import Backfill, CommitRun, Outcome, line
-from validation.history.database import open_history
-from validation.history.record import from_document, read_document, record_run
+from validation.history.backfill import Backfill, CommitRun, Outcome, line, report_of
 from validation.machine import environment
 
 __all__ = ["backfill_on", "run_commit"]
@@ -56,16 +54,10 @@ def _record(work: CommitRun, o: Outcome) -> Outcome:
             (folder / rel).parent.mkdir(parents=True, exist_ok=True)
             (folder / rel).write_bytes(data)
         try:
-            doc = read_document(folder)
-            from_document(doc, {}, "")            # a report this version cannot read is the commit's gap
-        except (HistoryError, KeyError, TypeError, ValueError) as e:
-            why = f"its report cannot be recorded by this version ({type(e).__name__}: {e})"
-            return _record(work, dataclasses.replace(o, status="failed", message=why, exit_status=-1))
-        history = open_history(work.history)
-        try:
-            run = record_run(history, doc, folder)
-        finally:
-            history.close()
+            doc = report_of(folder)               # a report this version cannot read is the commit's gap
+        except HistoryError as e:
+            return _record(work, dataclasses.replace(o, status="failed", message=str(e), exit_status=-1))
+        run = work.record_report(doc, folder)
     return dataclasses.replace(o, status="recorded", run=run, files=None)
 
 

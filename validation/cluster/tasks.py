@@ -37,7 +37,6 @@ validation.suite.check_files).
 from __future__ import annotations
 
 import functools
-import hashlib
 import tempfile
 import threading
 import time
@@ -51,7 +50,7 @@ import phong
 import validation
 from validation.errors import ClusterError, HarnessError
 from validation.ladder import external
-from validation.machine import here, share_cores
+from validation.machine import here, share_cores, source_digest
 from validation.progress import NoProgress
 from validation.publish import figures
 from validation.report.scene import scene_report
@@ -61,8 +60,6 @@ from validation.suite import SuiteScene, check_files
 __all__ = ["Context", "Returned", "TaskFailed", "call", "scene", "code_digest", "worker_address", "marker", "one_line"]
 
 _ONE_AT_A_TIME = threading.Lock()
-#: the source files that make the harness's results
-_SOURCES = ("*.py", "*.html", "*.css", "*.json", "*.mako")
 
 
 @dataclass(frozen=True)
@@ -109,14 +106,7 @@ def one_line(e: BaseException) -> str:
 def code_digest() -> str:
     """SHA-256 of the phong and validation packages' source files (names and bytes), as this process
     found them when first asked."""
-    h = hashlib.sha256()
-    for package in (phong, validation):
-        root = Path(package.__file__).parent
-        files = sorted({p for pattern in _SOURCES for p in root.rglob(pattern) if "__pycache__" not in p.parts})
-        for p in files:
-            h.update(f"{package.__name__}/{p.relative_to(root).as_posix()}\0".encode())
-            h.update(p.read_bytes())
-    return h.hexdigest()
+    return source_digest(phong, validation)
 
 
 def worker_address() -> str | None:

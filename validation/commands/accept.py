@@ -19,14 +19,14 @@ def add_arguments(parser) -> None:
                              "prefix as the dashboard names them (noise_free/native_phong, timing/native_flat); "
                              "default: every measure of the scene")
     parser.add_argument("--note", required=True, metavar="TEXT", help="why the change is intended")
-    parser.add_argument("--history", metavar="DB", default="reports/history.sqlite",
-                        help="the run history (default reports/history.sqlite)")
+    parser.add_argument("--history", metavar="DB",
+                        help="the run history (default: $PHONG_VALIDATE_HISTORY, else reports/history.sqlite)")
 
 
 def command(args) -> int:
     from validation.history.accept import accept
-    from validation.history.database import open_history
-    history = open_history(args.history)
+    from validation.history.database import history_target, open_history
+    history = open_history(history_target(args.history, "reports/history.sqlite"))
     try:
         rows = accept(history, list(dict.fromkeys(args.scenes)), args.run, args.note, args.measure)
     finally:

@@ -33,7 +33,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("base", metavar="BASE", help="a report folder, a run id of --history, or a git ref")
     parser.add_argument("new", metavar="NEW", help="the same, for the run to judge")
     parser.add_argument("--history", metavar="DB", help="the run history: an SQLite path or an SQLAlchemy URL "
-                                                        "(needed for run ids and git refs)")
+                                                        "(needed for run ids and git refs; default: "
+                                                        "$PHONG_VALIDATE_HISTORY)")
     parser.add_argument("--factor", type=_factor, default=FACTOR,
                         help=f"a timing regresses when its median grows beyond this factor (default {FACTOR})")
     parser.add_argument("--junit", metavar="FILE", help="write the comparison as JUnit XML")
@@ -45,14 +46,15 @@ def command(args) -> int:
     from validation.history import reporters
     from validation.history.accept import rebase
     from validation.history.compare import compare
-    from validation.history.database import open_history
+    from validation.history.database import history_target, open_history
     from validation.history.refs import resolve
     from validation.store import check_writable, write_json, write_text
     outputs = [(Path(p), kind) for p, kind in ((args.junit, "junit"), (args.markdown, "markdown"),
                                                 (args.json, "json")) if p]
     for path, _ in outputs:
         check_writable(path)
-    history = open_history(args.history) if args.history else None
+    target = history_target(args.history)
+    history = open_history(target) if target else None
     try:
         new = resolve(args.new, history)
         base = resolve(args.base, history, prefer_machine=new.machine_key)

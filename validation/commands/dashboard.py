@@ -13,8 +13,8 @@ from validation.commands.args import non_negative_int
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--history", metavar="DB", required=True,
-                        help="the run history: an SQLite path or an SQLAlchemy URL")
+    parser.add_argument("--history", metavar="DB",
+                        help="the run history: an SQLite path or an SQLAlchemy URL (default: $PHONG_VALIDATE_HISTORY)")
     parser.add_argument("-o", "--output", default="reports/dashboard", metavar="SITE",
                         help="the site's folder (default reports/dashboard)")
     parser.add_argument("--repo", metavar="DIR", help="the git repository whose commit graph orders the runs "
@@ -26,13 +26,17 @@ def add_arguments(parser) -> None:
 
 
 def command(args) -> int:
+    from validation.errors import CliError
     from validation.history.dashboard import build, write_site
-    from validation.history.database import open_history
+    from validation.history.database import history_target, open_history
     from validation.store import check_writable
+    target = history_target(args.history)
+    if not target:
+        raise CliError("dashboard: --history DB is required (or set PHONG_VALIDATE_HISTORY)")
     out = Path(args.output)
     check_writable(out, folder=True)
     repo = Path(args.repo) if args.repo else None
-    history = open_history(args.history)
+    history = open_history(target)
     try:
         doc = build(history, repo, args.ref)
         write_site(doc, history, out, images=args.images)

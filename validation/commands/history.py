@@ -10,6 +10,9 @@ With ``--workers N`` or ``--cluster ADDRESS`` the commits run as Dask tasks, N a
 LocalCluster or on the scheduler's workers, and this process records each as it finishes
 (validation.cluster.backfill).
 
+``--history`` may be left out where PHONG_VALIDATE_HISTORY holds the history; each commit's run
+gets it through its environment, never on its command line.
+
 RUN OPTIONS are what ``phong-validate run`` takes, scenes included (relative paths are the commit's
 own files: each run starts in its worktree), except -o / --history / --commit / --branch.
 
@@ -26,7 +29,8 @@ from validation.history.settings import ENV_MODES, RESERVED_OPTIONS
 
 
 def _own_options(parser) -> None:
-    parser.add_argument("--history", metavar="DB", help="the run history (an SQLite path or an SQLAlchemy URL)")
+    parser.add_argument("--history", metavar="DB", help="the run history (an SQLite path or an SQLAlchemy URL; "
+                                                        "default: $PHONG_VALIDATE_HISTORY)")
     parser.add_argument("--repo", metavar="DIR", help="the git repository (default: the current folder's)")
     parser.add_argument("--branch", metavar="NAME",
                         help="the branch recorded with each run (default: B of A..B when it names a branch)")
@@ -61,14 +65,17 @@ def _split(args) -> tuple[argparse.Namespace, list[str]]:
 
 
 def command(args) -> int:
+    from validation.builds.build import remove_leftovers
+    from validation.builds.git import is_work_tree
     from validation.errors import CliError
     from validation.history.backfill import CommitRun, backfill
-    from validation.history.commits import commits_of_range
-    from validation.history.database import open_history
-    from validation.history.refs import git
+    from validation.history.commits import branch_of_range, commits_of_range
+    from validation.history.database import history_target, open_history
+    from validation.masking import masked
     args, run_options = _split(args)
-    if not args.history:
-        raise CliError("history: --history DB is required")
+    history = given = history_target(args.history)
+    if not history:
+        raise CliError("history: --history DB is required (or set PHONG_VALIDATE_HISTORY)")
     if not run_options:
         raise CliError("history: give the scenes to run, and any other option of phong-validate run "
                        "(e.g. history A..B --history DB scenes --timing-runs 10)")
@@ -77,21 +84,17 @@ def command(args) -> int:
         raise CliError(f"history: {bad[0]} is set by the backfill itself (each commit's report is temporary; "
                        f"--commit and --branch name the commit)")
     repo = Path(args.repo or ".").absolute()
-    if git(["rev-parse", "--is-inside-work-tree"], repo) != "true":
+    if not is_work_tree(repo):
         raise CliError(f"--repo {repo}: not a git work tree")
     commits = commits_of_range(args.range, repo)
-    branch = args.branch
-    if branch is None and ".." in args.range:
-        b = args.range.split("..", 1)[1]
-        branch = b if git(["show-ref", "--verify", "--quiet", f"refs/heads/{b}"], repo) is not None else None
-    history = args.history
+    branch = args.branch if args.branch is not None else branch_of_range(args.range, repo)
     if "://" not in history:
         history = str(Path(history).absolute())
     open_history(history).close()                     # an unusable database exits 2 before any work
     work = CommitRun(repo=str(repo), history=history, run_options=run_options, branch=branch,
                      env_dir=args.env_dir, env_mode=args.environment, retry_failed=args.retry_failed,
                      timeout_s=args.timeout, logs=args.logs)
-    print(f"history: {len(commits)} commit(s) of {args.range} in {repo}, recorded into {args.history}"
+    print(f"history: {len(commits)} commit(s) of {args.range} in {repo}, recorded into {masked(given)}"
           f"{f' as branch {branch}' if branch else ''}", flush=True)
     from validation.cluster.client import connect
     pool = connect(args.workers, args.cluster, args.cache)
@@ -101,12 +104,11 @@ def command(args) -> int:
             result = backfill(commits, work)
     else:
         from validation.cluster.backfill import backfill_on
-        from validation.history.backfill import remove_worktrees
         with pool:
             result = backfill_on(pool, commits, work)
         if result.interrupted:          # the workers are gone now: what the killed ones left behind
             done = {o.commit for o in result.outcomes}
-            remove_worktrees(repo, [c for c in commits if c not in done])
+            remove_leftovers(repo, [c for c in commits if c not in done])
     print(f"history: {result.count('recorded')} recorded, {result.count('failed')} failed (recorded as gaps), "
           f"{result.count('skipped')} skipped, of {result.total}"
           + (f"; interrupted after {len(result.outcomes)}: what was recorded stays" if result.interrupted else ""))

@@ -65,7 +65,8 @@ def add_arguments(parser) -> None:
                              "called per scene and measured likewise, e.g. "
                              "llvmpipe=validation.perf.llvmpipe:render; repeatable")
     parser.add_argument("--history", metavar="DB", help="record the run in this history: an SQLite path or an "
-                                                        "SQLAlchemy URL (postgresql://...)")
+                                                        "SQLAlchemy URL (postgresql://...); default: "
+                                                        "$PHONG_VALIDATE_HISTORY where it is set")
     parser.add_argument("--commit", type=commit_sha, metavar="SHA", help="the code's commit (default: git's HEAD)")
     parser.add_argument("--branch", metavar="NAME", help="the code's branch (default: git's)")
     add_figure_style(parser)
@@ -86,7 +87,9 @@ def refused(paths) -> list[dict]:
 
 
 def command_line(args) -> list[str]:
-    """The command as given (its options in canonical form), for metrics.json."""
+    """The command as given (its options in canonical form), for metrics.json: a password in it
+    masked (validation.masking)."""
+    from validation.masking import masked
     out = ["phong-validate", "run", *map(str, args.scenes), "-o", str(args.output)]
     for opt in ("spp", "supersample", "must_pass", "seed", "backend", "timing_runs", "figure_style"):
         out += [f"--{opt.replace('_', '-')}", str(getattr(args, opt))] if getattr(args, opt) is not None else []
@@ -96,11 +99,12 @@ def command_line(args) -> list[str]:
     out += ["--no-cache"] if args.no_cache else []
     for opt in ("history", "commit", "branch", "workers", "cluster", "cache"):
         out += [f"--{opt}", str(getattr(args, opt))] if getattr(args, opt, None) is not None else []
-    return out
+    return masked(out)
 
 
 def record(args, doc: dict, outdir: Path) -> None:
     """The run into ``--history`` (validation.history), once its report is written; says where."""
+    from validation.history.backfill import hand_back_run_id
     from validation.history.database import open_history
     from validation.history.record import record_run
     history = open_history(args.history)
@@ -108,6 +112,7 @@ def record(args, doc: dict, outdir: Path) -> None:
         run_id = record_run(history, doc, outdir)
     finally:
         history.close()
+    hand_back_run_id(run_id)                   # a backfilled run: the backfill reads it there, not from stdout
     print(f"history: recorded run {run_id} in {history.where}")
 
 
@@ -125,7 +130,7 @@ def _command(args) -> int:
     import phong
     from validation.cluster.client import connect
     from validation.cluster.report import run_scenes
-    from validation.history.database import database_url
+    from validation.history.database import database_url, history_target
     from validation.history.refs import code_source
     from validation.ladder import external
     from validation.progress import SceneProgress
@@ -137,6 +142,7 @@ def _command(args) -> int:
     from validation.suite import collect, load_all
     outdir = Path(args.output)
     check_writable(outdir, folder=True)
+    args.history = history_target(args.history)    # --history, else $PHONG_VALIDATE_HISTORY
     if args.history:                               # a malformed URL or an unwritable path exits 2 now; the
         url = database_url(args.history)           # database itself is opened once the report is written
         if url.get_backend_name() == "sqlite" and url.database:

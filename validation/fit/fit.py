@@ -33,8 +33,6 @@ this package's fitting code and of the BSDF plugins.
 """
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -289,16 +287,9 @@ def _versions() -> dict:
 
 def _code_digest() -> str:
     """The source of the fitting code and of the BSDF plugins: a change fits again."""
+    from validation.machine import source_digest
     from validation.mitsuba import bsdf
-    h = hashlib.sha256()
-    for mod in (directions, objective, bsdf):
-        try:
-            h.update(inspect.getsource(mod).encode())
-        except (OSError, TypeError):
-            h.update(mod.__name__.encode())
-    for fn in (_fit_lobe, _linear_start, _nnls2, _diffuse_only):
-        h.update(inspect.getsource(fn).encode())
-    return h.hexdigest()
+    return source_digest(directions, objective, bsdf, _fit_lobe, _linear_start, _nnls2, _diffuse_only)
 
 
 def cache_key(m: Material, lobe: str, metric: str, samples: int, seed: int, include_mapped: bool) -> str:

@@ -30,11 +30,12 @@ from pathlib import Path
 
 import sqlalchemy as sa
 
+from validation.builds.git import git
 from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.compare import Comparison, compare
 from validation.history.record import Run, load_run
-from validation.history.refs import git, resolve
+from validation.history.refs import resolve
 from validation.history.series import FAMILIES
 
 __all__ = ["Acceptance", "accept", "accepted", "run_measures", "covers", "who", "finding_measure", "rebase"]

@@ -14,61 +14,56 @@ and collect the outcomes:
 
 1. skip the commit if the history already has a run of it on this machine (the CPU model, its
    core count and the Dr.Jit backend; a failed one too, unless ``retry_failed``);
-2. ``git worktree add --detach`` the commit into a temporary folder;
-3. its environment (:func:`environment`): a virtual environment per distinct set of dependencies
-   (``[project] dependencies`` and ``requires-python`` of the commit's pyproject.toml), made once
-   under ``env_dir`` and reused by every commit with the same set, as ``asv run A..B`` does. In
-   the default mode, ``shared``, the environment sees the packages of the one running the backfill
-   (a .pth file naming its site-packages), so a commit whose dependencies are this checkout's
-   installs nothing; where they differ, ``pip install`` puts that commit's dependencies into its
-   environment, ahead of the shared ones (that needs the package index). ``isolated`` shares
-   nothing: every environment installs all of its dependencies. The commit's own code is never
-   installed: the run starts in its worktree (``python -m validation``), whose packages come first;
-4. ``python -m validation run RUN_OPTIONS -o TMP --history DB --commit SHA --branch B`` in a
-   subprocess, in the worktree (relative scene paths are the commit's own files);
-5. a commit whose environment cannot be made, or whose run exits with neither 0 nor 1 (a crash,
-   an option that code does not know) or records nothing, is recorded as a failed run: a row with
-   the reason in ``failure`` and no scenes (the dashboard's gap), never fatal to the backfill;
-6. the worktree is removed, whatever happened (a killed run too: ``git worktree prune``).
+2. check it out with its environment, a build (validation.builds: a git worktree in a temporary
+   folder; a virtual environment per distinct set of dependencies, made once under ``env_dir``
+   and reused, ``shared`` or ``isolated``);
+3. ``python -m validation run RUN_OPTIONS -o TMP --commit SHA --branch B`` in the build, in its
+   worktree (relative scene paths are the commit's own files). The history reaches the run
+   through the environment, never its command line (a password in a URL would show in ``ps``):
+   PHONG_VALIDATE_HISTORY (validation.history.database.HISTORY_ENV) is the history, and the run
+   writes the id of the run it recorded, as JSON, to the file PHONG_VALIDATE_RUN_ID_FILE names
+   (:func:`hand_back_run_id`). A commit whose code is older than that records nothing itself: its
+   report is recorded here, by this version's reader (:func:`report_of`);
+4. a commit that cannot be checked out, whose environment cannot be made, or whose run exits with
+   neither 0 nor 1 (a crash, an option that code does not know) or records nothing, is recorded
+   as a failed run: a row with the reason in ``failure`` and no scenes (the dashboard's gap),
+   never fatal to the backfill;
+5. the worktree is removed, whatever happened (a killed run too: ``git worktree prune``).
 
-A run is recorded by the commit's own code in one transaction, so Ctrl-C (the child is killed with
-the parent) leaves the commits done before it recorded and nothing of the one it interrupted.
+A run is recorded in one transaction, so Ctrl-C (the child is killed with the parent) leaves the
+commits done before it recorded and nothing of the one it interrupted.
 """
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
-import fcntl
-import hashlib
 import json
 import os
-import re
-import shutil
 import subprocess
-import sys
-import sysconfig
-import tempfile
 import time
-import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import sqlalchemy as sa
 
-from validation.errors import HistoryError
+from validation.builds.build import Build, checked_out
+from validation.builds.environment import ENV_MODES
+from validation.builds.git import git
+from validation.errors import BuildError, HistoryError
 from validation.history import schema
-from validation.history.database import open_history
-from validation.history.record import read_document, report_files
-from validation.history.settings import ENV_MODES, RESERVED_OPTIONS
+from validation.history.database import HISTORY_ENV, open_history
+from validation.history.record import from_document, read_document, record_run, report_files
+from validation.history.settings import RESERVED_OPTIONS
 from validation.machine import SHARED_BY_ENV, machine_key, shared_by
 from validation.machine import environment as machine_environment
+from validation.masking import masked
 from validation.progress import rich_progress
-from validation.store import cache_dir
+from validation.store import cache_dir, write_json
 
-__all__ = ["Outcome", "Backfill", "CommitRun", "backfill", "line", "remove_worktrees", "environment", "dependencies",
+__all__ = ["Outcome", "Backfill", "CommitRun", "backfill", "line", "report_of", "hand_back_run_id", "RUN_ID_ENV",
            "ENV_MODES", "RESERVED_OPTIONS"]
 
-_RECORDED = re.compile(r"history: recorded run (\d+)")
+#: the file a backfilled run writes the id of the run it recorded to ({"run": ID})
+RUN_ID_ENV = "PHONG_VALIDATE_RUN_ID_FILE"
 
 
 @dataclass
@@ -131,90 +126,36 @@ def backfill(commits: list[str], work, echo=print) -> Backfill:
     return result
 
 
-# --------------------------------------------------------------------------- environments
+# --------------------------------------------------------------------------- the run id, handed back
 
-def dependencies(pyproject: Path) -> dict:
-    """{"requires_python", "dependencies"} of a pyproject.toml (HistoryError when unreadable)."""
+def hand_back_run_id(run_id: int) -> None:
+    """Where this process is a backfilled run (PHONG_VALIDATE_RUN_ID_FILE is set), write the id of
+    the run it recorded to that file for the backfill (module docstring)."""
+    path = os.environ.get(RUN_ID_ENV)
+    if path:
+        write_json(path, {"run": int(run_id)})
+
+
+def _handed_back(path: Path) -> int | None:
+    """The run id a child wrote to ``path`` (:func:`hand_back_run_id`), or None."""
     try:
-        doc = tomllib.loads(pyproject.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise HistoryError(f"{pyproject.name}: cannot read it ({e})") from None
-    project = doc.get("project") or {}
-    deps = project.get("dependencies") or []
-    if not isinstance(deps, list) or not all(isinstance(d, str) for d in deps):
-        raise HistoryError(f"{pyproject.name}: [project] dependencies is not a list of strings")
-    return {"requires_python": project.get("requires-python"), "dependencies": sorted(deps)}
-
-
-def _own_dependencies() -> dict | None:
-    """The dependencies of the checkout running the backfill (its pyproject.toml), if it has one."""
-    here = Path(__file__).resolve().parents[2] / "pyproject.toml"
-    try:
-        return dependencies(here) if here.is_file() else None
-    except HistoryError:
+        return int(json.loads(path.read_text())["run"])
+    except (OSError, ValueError, KeyError, TypeError):
         return None
 
 
-def _site_packages() -> list[str]:
-    """The running environment's site-packages folders (shared with the backfill's environments)."""
-    paths = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]
-    return list(dict.fromkeys(p for p in paths if os.path.isdir(p)))
-
-
-def _pip(env: Path, args: list[str], log) -> None:
-    cmd = [sys.executable, "-m", "pip", "--python", str(env / "bin" / "python"), "--disable-pip-version-check",
-           "install", "-q", *args]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    log.write(f"$ {' '.join(cmd)}\n{p.stdout}{p.stderr}\n")
-    if p.returncode != 0:
-        last = next((ln for ln in reversed((p.stderr or p.stdout).splitlines()) if ln.strip()), "")
-        raise HistoryError(f"pip install exited {p.returncode}: {last.strip()}")
-
-
-def environment(worktree: Path, env_dir: Path, mode: str = "shared", log=None) -> tuple[Path, str]:
-    """(the environment's python, how it was got: "reused" | "made" | "made, N dependencies
-    installed") for the commit checked out in ``worktree`` (module docstring); HistoryError when
-    it cannot be made (the half-made one is removed)."""
-    if mode not in ENV_MODES:
-        raise ValueError(f"mode: expected one of {ENV_MODES}, got {mode!r}")
-    deps = dependencies(worktree / "pyproject.toml")
-    py = f"{sys.version_info.major}.{sys.version_info.minor}"
-    own = _own_dependencies() if mode == "shared" else None
-    install = [] if own is not None and own["dependencies"] == deps["dependencies"] else deps["dependencies"]
-    key = hashlib.sha256(json.dumps([mode, py, sys.prefix if mode == "shared" else "", install],
-                                    sort_keys=True).encode()).hexdigest()[:16]
-    env = env_dir / f"{mode}-py{py}-{key}"
-    python = env / "bin" / "python"
-    env_dir.mkdir(parents=True, exist_ok=True)
-    log = log or open(os.devnull, "w")  # noqa: SIM115 - closed with the process; a sink when no log is kept
-    with open(env_dir / f"{env.name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)               # two backfills (or workers) make one environment once
-        if (env / ".ready").is_file():
-            return python, "reused"
-        shutil.rmtree(env, ignore_errors=True)
-        try:
-            subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(env)], check=True,
-                           capture_output=True, text=True)
-            site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                                       check=True, capture_output=True, text=True).stdout.strip())
-            if mode == "shared":
-                (site / "_phong_validate_shared.pth").write_text("".join(f"{p}\n" for p in _site_packages()))
-            if install:
-                _pip(env, install, log)
-        except (OSError, subprocess.CalledProcessError, HistoryError) as e:
-            shutil.rmtree(env, ignore_errors=True)
-            why = e.stderr.strip().splitlines()[-1] if isinstance(e, subprocess.CalledProcessError) and e.stderr \
-                else str(e)
-            raise HistoryError(f"cannot make the environment: {why}") from None
-        (env / ".ready").write_text(json.dumps({"mode": mode, "python": py, "installed": install}, indent=1))
-    return python, "made" + (f", {len(install)} dependencies installed" if install else "")
+def report_of(folder: Path) -> dict:
+    """The metrics.json of a report folder, as this version records it; HistoryError ("its report
+    cannot be recorded by this version ...") when it cannot read it."""
+    try:
+        doc = read_document(folder)
+        from_document(doc, {}, "")
+    except (HistoryError, KeyError, TypeError, ValueError) as e:
+        raise HistoryError(f"its report cannot be recorded by this version ({type(e).__name__}: {e})") from None
+    return doc
 
 
 # --------------------------------------------------------------------------- one commit
-
-def _git(repo: Path, args: list[str], check: bool = True) -> subprocess.CompletedProcess:
-    return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, check=check, timeout=300)
-
 
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
@@ -231,8 +172,8 @@ class CommitRun:
     repo: the git repository; history: the DB as ``--history`` takes it; run_options: what
     ``phong-validate run`` gets besides -o / --history / --commit / --branch (scenes included);
     branch: recorded as the runs' branch (None: the commit's own branch is unknown, none recorded);
-    env_dir / env_mode: the environments (:func:`environment`); retry_failed: run again a commit
-    recorded as failed; timeout_s: a commit's run is stopped (and recorded as failed) after it;
+    env_dir / env_mode: the builds' environments (validation.builds.environment); retry_failed:
+    run again a commit recorded as failed; timeout_s: a commit's run is stopped (and recorded as failed) after it;
     logs: a folder for each commit's log (install and run output), or None; collect: run without
     ``--history`` and return the report's files (validation.cluster.backfill records them)."""
     repo: str
@@ -289,15 +230,23 @@ class CommitRun:
                 return int(conn.execute(sa.insert(schema.runs).values(
                     created=_now(), recorded=_now(), commit_sha=sha, branch=self.branch, dirty=False,
                     machine_key=machine_key(env, backend), machine=env["machine"], versions=env["versions"],
-                    settings={"backend": backend, "run_options": self.run_options}, command=command, report=None,
+                    settings={"backend": backend, "run_options": masked(self.run_options)},
+                    command=masked(command), report=None,
                     exit_status=status, seconds=seconds, failure=why[:2000])).inserted_primary_key[0])
         finally:
             h.close()
 
     # ---- the work
     def _subject(self, sha: str) -> str:
-        p = _git(Path(self.repo), ["show", "-s", "--format=%s", sha], check=False)
-        return p.stdout.strip() if p.returncode == 0 else ""
+        return git(["show", "-s", "--format=%s", sha], self.repo) or ""
+
+    def record_report(self, doc: dict, folder: Path) -> int:
+        """A report (:func:`report_of`) recorded into the history: its run id."""
+        history = open_history(self.history)
+        try:
+            return record_run(history, doc, folder)
+        finally:
+            history.close()
 
     def skipped(self, sha: str, machine: dict | None = None, t0: float | None = None,
                 subject: str | None = None) -> Outcome | None:
@@ -320,105 +269,52 @@ class CommitRun:
         log_path = Path(self.logs) / f"{sha[:12]}.log" if self.logs else None
         if log_path is not None:
             log_path.parent.mkdir(parents=True, exist_ok=True)
-        with (open(log_path, "w") if log_path else open(os.devnull, "w")) as log, \
-                tempfile.TemporaryDirectory(prefix=_tmp_prefix(sha)) as tmp:
-            return self._run(sha, Path(tmp), log, t0, subject)
+        env_dir = Path(self.env_dir) if self.env_dir else _default_env_dir()
+        with open(log_path, "w") if log_path else open(os.devnull, "w") as log:
+            try:
+                with checked_out(self.repo, sha, env_dir, self.env_mode, log) as build:
+                    return self._run(build, t0, subject)
+            except BuildError as e:             # not checked out, or no environment
+                return self._failed(sha, str(e), -1, t0, [], subject)
 
-    def _run(self, sha: str, tmp: Path, log, t0: float, subject: str) -> Outcome:
-        repo, tree = Path(self.repo), tmp / "tree"
-        record = [] if self.collect else ["--history", self.history]
-        command = [sys.executable, "-m", "validation", "run", *self.run_options, "-o", str(tmp / "report"),
-                   *record, "--commit", sha, *(["--branch", self.branch] if self.branch else [])]
+    def _run(self, build: Build, t0: float, subject: str) -> Outcome:
+        sha, report, handed = build.commit, build.scratch / "report", build.scratch / "run-id.json"
+        args = ["-m", "validation", "run", *self.run_options, "-o", str(report), "--commit", sha,
+                *(["--branch", self.branch] if self.branch else [])]
+        command = [str(build.python), *args]
+        env = {"PHONG_CACHE": str(cache_dir())}
+        if shared_by():                      # a LocalCluster's worker: the run's machine key must say so
+            env[SHARED_BY_ENV] = str(shared_by())
+        if not self.collect:                 # the history through the environment, never argv (module docstring)
+            env |= {HISTORY_ENV: self.history, RUN_ID_ENV: str(handed)}
         try:
-            with _worktrees_locked(repo):
-                add = _git(repo, ["worktree", "add", "--detach", "--force", str(tree), sha], check=False)
-            if add.returncode != 0:
-                return self._failed(sha, f"git worktree add failed: {_last_line(add.stderr)}", -1, t0, [], subject)
+            p = build.run(args, env=env, hidden=(HISTORY_ENV, RUN_ID_ENV), timeout=self.timeout_s)
+        except subprocess.TimeoutExpired:
+            return self._failed(sha, f"the run took longer than {self.timeout_s:g} s", -1, t0, command, subject)
+        reported = p.returncode in (0, 1) and (report / "metrics.json").is_file()
+        if self.collect and reported:
+            return Outcome(sha, "collected", None, f"exit status {p.returncode}", time.perf_counter() - t0,
+                           subject, files=_report_bytes(report), exit_status=p.returncode)
+        run_id = _handed_back(handed) if p.returncode in (0, 1) and not self.collect else None
+        if run_id is None and reported and not self.collect:   # code older than the hand-back: recorded here
             try:
-                env_dir = Path(self.env_dir) if self.env_dir else _default_env_dir()
-                python, how = environment(tree, env_dir, self.env_mode, log)
+                doc = report_of(report)
             except HistoryError as e:
-                return self._failed(sha, f"install failed: {e}", -1, t0, [], subject)
-            command[0] = str(python)
-            log.write(f"environment {python.parent.parent} ({how})\n$ {' '.join(command)}\n")
-            log.flush()
-            env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PHONG_CACHE": str(cache_dir())}
-            if shared_by():                  # a LocalCluster's worker: the run's machine key must say so
-                env[SHARED_BY_ENV] = str(shared_by())
-            try:
-                p = subprocess.run(command, cwd=tree, capture_output=True, text=True, env=env, timeout=self.timeout_s)
-            except subprocess.TimeoutExpired:
-                return self._failed(sha, f"the run took longer than {self.timeout_s:g} s", -1, t0, command, subject)
-            log.write(p.stdout + p.stderr)
-            if self.collect and p.returncode in (0, 1) and (tmp / "report" / "metrics.json").is_file():
-                return Outcome(sha, "collected", None, f"exit status {p.returncode}", time.perf_counter() - t0,
-                               subject, files=_report_bytes(tmp / "report"), exit_status=p.returncode)
-            m = _RECORDED.search(p.stdout)
-            if p.returncode in (0, 1) and m:
-                return Outcome(sha, "recorded", int(m.group(1)), f"exit status {p.returncode}",
-                               time.perf_counter() - t0, subject)
-            why = _last_line(p.stderr) or _last_line(p.stdout) or "no output"
-            return self._failed(sha, f"the run exited {p.returncode}: {why}", p.returncode, t0, command, subject)
-        finally:
-            _remove_trees(repo, [tree])
+                return self._failed(sha, str(e), -1, t0, command, subject)
+            run_id = self.record_report(doc, report)
+        if run_id is not None:
+            return Outcome(sha, "recorded", run_id, f"exit status {p.returncode}", time.perf_counter() - t0, subject)
+        why = _last_line(p.stderr) or _last_line(p.stdout) or "no output"
+        return self._failed(sha, f"the run exited {p.returncode}: {why}", p.returncode, t0, command, subject)
 
     def _failed(self, sha, why, status, t0, command, subject) -> Outcome:
         seconds = time.perf_counter() - t0
-        command = [str(c) for c in command]
+        command = masked([str(c) for c in command])
         if self.collect:
             return Outcome(sha, "failed", None, why, seconds, subject, env=machine_environment(), command=command,
                            exit_status=status)
         run_id = self.record_failure(sha, why, status, seconds, command)
         return Outcome(sha, "failed", run_id, why, seconds, subject)
-
-
-@contextlib.contextmanager
-def _worktrees_locked(repo: Path):
-    """Adding, removing and pruning worktrees of ``repo`` one process at a time (the backfills or
-    cluster workers of one machine): a prune beside a half-made worktree could drop it."""
-    common = _git(repo, ["rev-parse", "--git-common-dir"], check=False).stdout.strip()
-    folder = (repo / common) if common else repo
-    try:
-        lock = open(folder / "phong-worktrees.lock", "w")  # noqa: SIM115 - held for the block
-    except OSError:                       # a read-only repository: git's own locks are all there is
-        yield
-        return
-    with lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        yield
-
-
-def _tmp_prefix(sha: str) -> str:
-    """The name of a commit's temporary folder (its worktree is ``tree`` inside) begins so."""
-    return f"phong-history-{sha[:12]}-"
-
-
-def _remove_trees(repo: Path, trees) -> None:
-    """``git worktree remove --force`` each of ``trees``, then prune, under the worktree lock."""
-    with contextlib.suppress(OSError, subprocess.SubprocessError), _worktrees_locked(repo):
-        for tree in trees:
-            _git(repo, ["worktree", "remove", "--force", str(tree)], check=False)
-        _git(repo, ["worktree", "prune"], check=False)
-
-
-def remove_worktrees(repo, shas) -> int:
-    """Remove the worktrees that runs of ``shas`` left in ``repo`` (a worker killed inside
-    :class:`CommitRun`, its ``finally`` never run: a LocalCluster closed on Ctrl-C), their
-    temporary folders too where they are on this machine; how many."""
-    repo = Path(repo)
-    prefixes = tuple(_tmp_prefix(sha) for sha in shas)
-    if not prefixes:
-        return 0
-    try:
-        listing = _git(repo, ["worktree", "list", "--porcelain"], check=False).stdout
-    except (OSError, subprocess.SubprocessError):
-        return 0
-    trees = [Path(ln[len("worktree "):]) for ln in listing.splitlines() if ln.startswith("worktree ")]
-    trees = [t for t in trees if t.parent.name.startswith(prefixes)]
-    _remove_trees(repo, trees)
-    for t in trees:
-        shutil.rmtree(t.parent, ignore_errors=True)
-    return len(trees)
 
 
 def _report_bytes(folder: Path) -> dict[str, bytes]:

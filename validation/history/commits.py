@@ -4,6 +4,7 @@ another one).
     line = first_parent_line("main", repo)       # [oldest, ..., main's tip]: the first-parent line
     info = commit_info(["3f2a...", ...], repo)   # {sha: CommitInfo(subject, date, author)}; unknown ones left out
     commits_of_range("v1..main", repo)           # the range's first-parent commits, oldest first
+    branch_of_range("v1..main", repo)            # 'main': B of A..B where it is a branch, else None
 
 The first-parent line is what a branch's own history is: on main, one commit per merge (the merge
 itself, never the commits of the merged branch), as ``git log --first-parent`` shows it. A series
@@ -12,14 +13,13 @@ leaves a commit out where git is missing, the folder is no repository or a commi
 """
 from __future__ import annotations
 
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+from validation.builds.git import git
 from validation.errors import HistoryError
-from validation.history.refs import git
 
-__all__ = ["CommitInfo", "first_parent_line", "commit_info", "commits_of_range", "fork_point"]
+__all__ = ["CommitInfo", "first_parent_line", "commit_info", "commits_of_range", "branch_of_range", "fork_point"]
 
 _SEP = "\x1f"
 
@@ -47,20 +47,14 @@ def _known(shas: list[str], repo: Path | None) -> dict[str, str]:
     """{given: full sha} of the given names that are commits of the repository."""
     if not shas:
         return {}
-    try:
-        p = subprocess.run(["git", "cat-file", "--batch-check=%(objectname) %(objecttype)"],
-                           input="".join(f"{s}^{{commit}}\n" for s in shas), cwd=repo, capture_output=True,
-                           text=True, timeout=60)
-    except (OSError, subprocess.SubprocessError):
-        return {}
-    if p.returncode != 0:
-        return {}
-    out = {}
-    for given, line in zip(shas, p.stdout.splitlines(), strict=False):
+    out = git(["cat-file", "--batch-check=%(objectname) %(objecttype)"], repo,
+              input="".join(f"{s}^{{commit}}\n" for s in shas))
+    known = {}
+    for given, line in zip(shas, (out or "").splitlines(), strict=False):
         parts = line.split()
         if len(parts) == 2 and parts[1] == "commit":
-            out[given] = parts[0]
-    return out
+            known[given] = parts[0]
+    return known
 
 
 def commit_info(shas, repo: Path | None = None) -> dict[str, CommitInfo]:
@@ -95,3 +89,12 @@ def commits_of_range(spec: str, repo: Path | None = None) -> list[str]:
         if out is None:
             raise HistoryError(f"{spec}: not a commit of {repo or 'this repository'}")
     return (out or "").split()
+
+
+def branch_of_range(spec: str, repo: Path | None = None) -> str | None:
+    """B of ``A..B`` where it names a branch of the repository (the branch a backfill records its
+    runs under), else None (a SHA, a tag, ``HEAD~3``, or one commit alone)."""
+    if ".." not in spec:
+        return None
+    b = spec.split("..", 1)[1]
+    return b if git(["show-ref", "--verify", "--quiet", f"refs/heads/{b}"], repo) is not None else None

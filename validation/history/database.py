@@ -16,6 +16,11 @@ not both create the tables). A file that is not SQLite, a database holding other
 history, one made by a newer version, or a server that cannot be reached raises HistoryError
 (``phong-validate`` prints its one line and exits 2).
 
+The target is ``--history`` as given, else the environment variable PHONG_VALIDATE_HISTORY
+(:func:`history_target`): CI keeps a server's URL, password included, in a secret, and the backfill
+hands it to each commit's run that way, never on a command line. A URL is only ever shown with its
+password masked (validation.masking).
+
 Images are kept beside the database (validation.history.images): for ``DIR/NAME.sqlite`` in
 ``DIR/NAME.images/``; for a server in ``$PHONG_HISTORY_IMAGES``, else the ``history-images``
 folder of the cache (validation.store.cache_dir).
@@ -35,15 +40,25 @@ from sqlalchemy import event
 
 from validation.errors import HistoryError
 from validation.history.images import ImageStore
+from validation.masking import masked
 from validation.store import cache_dir
 
-__all__ = ["History", "open_history", "database_url", "BUSY_TIMEOUT_S", "MIGRATIONS"]
+__all__ = ["History", "open_history", "database_url", "history_target", "HISTORY_ENV", "BUSY_TIMEOUT_S", "MIGRATIONS"]
+
+#: where ``--history`` is read from when it is not given (a CI secret; the backfill's runs)
+HISTORY_ENV = "PHONG_VALIDATE_HISTORY"
 
 MIGRATIONS = Path(__file__).parent / "migrations"
 BUSY_TIMEOUT_S = 60.0
 _PG_LOCK = 0x70686F6E67  # "phong": the advisory lock that serializes migrations on PostgreSQL
 #: the tables every revision has (the first one made them): a history without them is another application's
 _FIRST_TABLES = {"runs", "scenes", "renders", "timing_samples", "rungs", "checks"}
+
+
+def history_target(given: str | None, default: str | None = None) -> str | None:
+    """The history a command uses: ``--history`` as given, else $PHONG_VALIDATE_HISTORY, else
+    ``default`` (None: no history)."""
+    return given or os.environ.get(HISTORY_ENV) or default
 
 
 def database_url(target: str) -> sa.engine.URL:
@@ -54,13 +69,14 @@ def database_url(target: str) -> sa.engine.URL:
     try:
         url = sa.engine.make_url(target)
     except sa.exc.ArgumentError as e:
-        raise HistoryError(f"--history {target}: not a database URL ({e})") from None
+        raise HistoryError(masked(f"--history {target}: not a database URL ({e})")) from None
     if url.drivername == "postgresql":
         url = url.set(drivername="postgresql+psycopg")
     try:
         url.get_dialect()
     except (sa.exc.NoSuchModuleError, ImportError) as e:
-        raise HistoryError(f"--history {target}: no SQLAlchemy driver for {url.drivername} ({_reason(e)})") from None
+        raise HistoryError(f"--history {masked(target)}: no SQLAlchemy driver for {url.drivername} "
+                           f"({_reason(e)})") from None
     return url
 
 
@@ -92,7 +108,7 @@ class History:
 def _reason(e: BaseException) -> str:
     orig = getattr(e, "orig", None) or e
     text = " ".join(str(orig).split())
-    return text[:300]
+    return masked(text[:300])
 
 
 def _sqlite_engine(url: sa.engine.URL) -> sa.engine.Engine:
@@ -155,7 +171,7 @@ def open_history(target: str) -> History:
     """The history at ``target`` (a path or a URL), its tables created or upgraded (module docstring)."""
     target = os.fspath(target)
     url = database_url(target)
-    where = target if "://" not in target else url.render_as_string(hide_password=True)
+    where = target if "://" not in target else masked(url.render_as_string(hide_password=True))
     if url.get_backend_name() == "sqlite" and url.database not in (None, "", ":memory:"):
         db = Path(url.database)
         if db.is_dir():

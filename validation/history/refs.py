@@ -12,41 +12,25 @@ A name is tried as, in order:
    of a run made elsewhere): the newest such run, the other side's machine first.
 
 A name that is none of these is a HistoryError (exit status 2) that says what was tried.
-The code's repository is the git work tree the harness runs from (else the current folder's).
+The code's repository is the git work tree the harness runs from (else the current folder's:
+validation.builds.git.code_repository).
 """
 from __future__ import annotations
 
-import functools
 import re
-import subprocess
 from pathlib import Path
 
 import sqlalchemy as sa
 
+from validation.builds.git import git
 from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.record import Run, load_run, read_report
 
-__all__ = ["resolve", "code_source", "git", "ANCESTORS"]
+__all__ = ["resolve", "code_source", "ANCESTORS"]
 
 ANCESTORS = 200
 _HEX = re.compile(r"[0-9a-fA-F]{4,64}")
-
-
-@functools.cache
-def _repository() -> Path:
-    here = Path(__file__).resolve().parents[2]
-    return here if git(["rev-parse", "--is-inside-work-tree"], here) == "true" else Path.cwd()
-
-
-def git(args: list[str], cwd: Path | None = None) -> str | None:
-    """``git ARGS`` in the code's repository: its stripped stdout, or None (no git, not a
-    repository, an unknown ref)."""
-    try:
-        p = subprocess.run(["git", *args], cwd=cwd or _repository(), capture_output=True, text=True, timeout=30)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return p.stdout.strip() if p.returncode == 0 else None
 
 
 def code_source(commit: str | None = None, branch: str | None = None) -> dict:

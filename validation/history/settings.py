@@ -3,6 +3,8 @@
 command line can show the defaults."""
 from __future__ import annotations
 
+from validation.builds.environment import ENV_MODES
+
 __all__ = ["FACTOR", "TIMING_SIGNIFICANCE", "TIMING_RESOLUTION_S", "NOISE_FREE_SIGNIFICANCE", "ENV_MODES",
            "RESERVED_OPTIONS"]
 
@@ -18,7 +20,5 @@ TIMING_RESOLUTION_S = 1e-4
 #: one comparison of unchanged code in a thousand flags a rung (measured here: 858 rung comparisons
 #: of unchanged code, 66 pairs of 12 runs with references of different seeds, |z| <= 2.9, sd 0.99)
 NOISE_FREE_SIGNIFICANCE = 0.001
-#: a backfilled commit's environment: one venv per dependency set that sees this one's packages, or its own
-ENV_MODES = ("shared", "isolated")
 #: run options the backfill sets itself
 RESERVED_OPTIONS = ("-o", "--output", "--history", "--commit", "--branch")

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import math
 import os
 import time
@@ -55,9 +54,9 @@ import numpy as np
 
 from phong.image import write_exr
 from phong.scene import Scene
-from validation import __version__
 from validation import progress as progress_bars
 from validation.errors import MitsubaSceneError, ReferenceError
+from validation.machine import source_digest
 from validation.mitsuba import bsdf
 from validation.mitsuba import scene as mitsuba_scene
 from validation.mitsuba import variant as mitsuba_variant
@@ -159,13 +158,7 @@ def _versions() -> dict:
 
 def _code_digest() -> str:
     """The source of the BSDF plugins and of the moment integrator: a change re-renders."""
-    h = hashlib.sha256()
-    for obj in (bsdf, _define_integrator):
-        try:
-            h.update(inspect.getsource(obj).encode())
-        except (OSError, TypeError):  # no source (frozen install): fall back to the version
-            h.update(f"{obj.__name__}@{__version__}".encode())
-    return h.hexdigest()
+    return source_digest(bsdf, _define_integrator)
 
 
 def cache_key(scene: Scene, spec: dict, spp: int, seed: int, passes: int, variant: str) -> str:

@@ -173,3 +173,36 @@ def test_bad_ranges_and_reserved_options(repo, tmp_path):
                             str(tmp_path / "h.sqlite")], cwd=ROOT, env=_env(tmp_path), capture_output=True,
                            text=True, timeout=120)
         assert p.returncode == 2 and message in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    p = subprocess.run([sys.executable, "-m", "validation", "history", f"{shas['base']}..{shas['kd']}", "--repo",
+                        str(repo), *RUN], cwd=ROOT, env=_env(tmp_path), capture_output=True, text=True, timeout=120)
+    assert (p.returncode, p.stderr) == (2, "phong-validate: error: history: --history DB is required "
+                                           "(or set PHONG_VALIDATE_HISTORY)\n")
+
+
+def test_a_commit_older_than_the_run_id_hand_back_is_recorded_from_its_report(repo, tmp_path):
+    """A commit whose run neither reads PHONG_VALIDATE_HISTORY nor hands its run id back (code from
+    before they were) records nothing itself: the backfill records its report."""
+    repo, shas = repo
+    run_py = repo / "validation" / "commands" / "run.py"
+    text = run_py.read_text()
+    old = "\n".join(ln for ln in text.splitlines() if "history_target(args.history)" not in ln
+                    and "hand_back_run_id(run_id)" not in ln) + "\n"
+    assert old.count("\n") == text.count("\n") - 2           # both lines were there, and are gone
+    _git(repo, "checkout", "-q", "-b", "old-code", shas["base"])
+    try:
+        run_py.write_text(old)
+        sha = _commit(repo, "old-code: a run that does not hand its run id back")
+    finally:
+        _git(repo, "checkout", "-q", "-f", "main")
+    done = subprocess.run(_history(repo, tmp_path, f"{shas['base']}..{sha}"), cwd=ROOT, env=_env(tmp_path),
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0 and f"[1/1] {sha[:12]} recorded run 1" in done.stdout, done.stdout + done.stderr
+    h = open_history(str(tmp_path / "history.sqlite"))
+    try:
+        with h.transaction() as conn:
+            run = conn.execute(sa.select(t.runs.c.commit_sha, t.runs.c.failure, t.runs.c.command)).one()
+            scenes = conn.execute(sa.select(t.scenes.c.name).where(t.scenes.c.run_id == 1)).scalars().all()
+    finally:
+        h.close()
+    assert (run.commit_sha, run.failure, scenes) == (sha, None, ["tiny-glossy"])
+    assert "--history" not in run.command and "--commit" in run.command      # recorded here, from its metrics.json
