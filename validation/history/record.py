@@ -27,6 +27,7 @@ from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.images import image_digest
 from validation.machine import machine_key
+from validation.masking import masked
 
 __all__ = ["Render", "Rung", "Check", "SceneRun", "Run", "read_report", "record_run", "load_run", "from_document",
            "read_document", "report_files"]
@@ -176,7 +177,7 @@ def from_document(doc: dict, digests: dict, where: str, images=None) -> Run:
     return Run(where=where, id=None, created=doc.get("created", ""), commit=src.get("commit"),
                branch=src.get("branch"), dirty=src.get("dirty"), machine_key=_doc_machine_key(doc),
                machine=doc.get("machine", {}), versions=doc.get("versions", {}), settings=doc.get("settings", {}),
-               command=doc.get("command", []), report=None, exit_status=int(doc["summary"]["exit_status"]),
+               command=masked(doc.get("command", [])), report=None, exit_status=int(doc["summary"]["exit_status"]),
                seconds=doc["summary"].get("seconds"), scenes=scenes, images=images)
 
 
