@@ -4,7 +4,7 @@
         p = build.run(["-m", "validation", "run", "scenes", "-o", str(build.scratch / "report")],
                       env={"PHONG_VALIDATE_HISTORY": url}, timeout=600)
 
-:func:`checked_out` makes a temporary folder (named ``phong-build-<sha>-...``: :func:`leftovers`
+:func:`checked_out` makes a temporary folder (named ``phong-build-<sha>-...``: :func:`remove_leftovers`
 finds those a killed process left), checks the commit out into ``tree`` inside it
 (validation.builds.worktree), gets its environment (validation.builds.environment) and yields the
 :class:`Build`; at the end the worktree and the folder are removed, whatever happened. A build's
