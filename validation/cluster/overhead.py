@@ -12,11 +12,11 @@ the payload batch adds moving its files.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 from validation.cluster.client import connect
 from validation.cluster.tasks import Context, call, code_digest
+from validation.timings import median
 
 __all__ = ["nothing", "payload", "measure"]
 
@@ -50,7 +50,7 @@ def measure(pool, tasks: int = 200, mb: float = 1.0, rounds: int = 3) -> dict:
     for _ in range(rounds):
         runs["nothing"].append(_batch(pool, nothing, (), tasks))
         runs["payload"].append(_batch(pool, payload, (mb,), tasks))
-    return {k: statistics.median(v) for k, v in runs.items()} | {"in_process": local}
+    return {k: median(v) for k, v in runs.items()} | {"in_process": local}
 
 
 def main(argv=None) -> int:

@@ -49,6 +49,8 @@ from dataclasses import dataclass
 import numpy as np
 import ruptures
 
+from validation.timings import scaled_mad
+
 __all__ = ["Step", "find_steps", "segment_steps", "noise_scale", "penalty", "PENALTY_SIGMAS", "MIN_SIZE",
            "METHOD", "isolated", "OUTLIER_SIGMAS"]
 
@@ -101,7 +103,7 @@ def noise_scale(y, s) -> float:
     if y.size < 3:
         return 0.0
     d = np.diff(y)
-    sigma_d = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / math.sqrt(2.0)
+    sigma_d = scaled_mad(d) / math.sqrt(2.0)
     return math.sqrt(max(0.0, sigma_d ** 2 - float(np.median(s * s))))
 
 

@@ -73,7 +73,6 @@ fixed, consistent, untested, not judged, added, removed.
 from __future__ import annotations
 
 import math
-import statistics
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -90,6 +89,7 @@ from validation.history.settings import (
 from validation.ladder.divergence import fit_scale
 from validation.measure.agreement import agreement, p_values, sidak
 from validation.measure.metrics import REL_MSE_EPS, noise_free_maps
+from validation.timings import median, relative_mad
 
 __all__ = ["Finding", "Comparison", "compare", "min_p", "samples_needed", "FACTOR", "TIMING_SIGNIFICANCE",
            "NOISE_FREE_SIGNIFICANCE"]
@@ -166,12 +166,6 @@ def samples_needed(significance: float = TIMING_SIGNIFICANCE) -> int:
     while min_p(n, n) >= significance:
         n += 1
     return n
-
-
-def _spread(xs) -> float:
-    """The relative spread of timing samples: their median absolute deviation over their median."""
-    m = statistics.median(xs)
-    return statistics.median(abs(x - m) for x in xs) / m if m > 0 else math.inf
 
 
 def _steady(factor: float) -> float:
@@ -382,8 +376,8 @@ def _timing(name, b: SceneRun, n: SceneRun, keys: tuple[str, str], factor: float
         ratios = _pass_ratios(old.samples, r.samples)
         for p in [k for k in r.samples if k in old.samples]:
             xs, ys = old.samples[p], r.samples[p]
-            f = Finding(name, "timing", f"{rid} {p}", "untested", base=statistics.median(xs),
-                        new=statistics.median(ys), statistic={"n_base": len(xs), "n_new": len(ys)})
+            f = Finding(name, "timing", f"{rid} {p}", "untested", base=median(xs),
+                        new=median(ys), statistic={"n_base": len(xs), "n_new": len(ys)})
             reach = min_p(len(xs), len(ys))
             if why:
                 f.reason = why
@@ -401,11 +395,11 @@ def _timing(name, b: SceneRun, n: SceneRun, keys: tuple[str, str], factor: float
                           f"--timing-runs)")
             elif f.base <= 0:
                 f.note = f.reason = "the base median is 0"
-            elif max(_spread(xs), _spread(ys)) > _steady(factor):
-                f.statistic.update(spread_base=_spread(xs), spread_new=_spread(ys))
+            elif max(spread_base := relative_mad(xs), spread_new := relative_mad(ys)) > _steady(factor):
+                f.statistic.update(spread_base=spread_base, spread_new=spread_new)
                 f.reason = "unsteady samples (a busy machine)"
-                f.note = (f"too unsteady to resolve x {factor:g}: the samples spread +-{100 * _spread(xs):.0f} % "
-                          f"(base) and +-{100 * _spread(ys):.0f} % (new), more than +-{100 * _steady(factor):.0f} % "
+                f.note = (f"too unsteady to resolve x {factor:g}: the samples spread +-{100 * spread_base:.0f} % "
+                          f"(base) and +-{100 * spread_new:.0f} % (new), more than +-{100 * _steady(factor):.0f} % "
                           f"(a busy machine)")
             else:
                 p_value = float(stats.mannwhitneyu(ys, xs, alternative="two-sided").pvalue)
@@ -431,7 +425,7 @@ def _pass_ratios(base: dict, new: dict) -> dict[str, float]:
     """The ratio of medians, new / base, of every pass both renders timed (not their total)."""
     out = {}
     for p in base.keys() & new.keys() - {"total"}:
-        b, n = statistics.median(base[p]), statistics.median(new[p])
+        b, n = median(base[p]), median(new[p])
         if b > 0 and n > 0:
             out[p] = n / b
     return out
@@ -463,10 +457,10 @@ def _machine_speed(base, new, factor: float) -> str:
     if not base or not new:
         return ""
     limit = _steady(factor)
-    ratio = statistics.median(new) / statistics.median(base)
-    if max(_spread(base), _spread(new)) > limit or not 1 / (1 + limit) <= ratio <= 1 + limit:
+    ratio = median(new) / median(base)
+    if max(relative_mad(base), relative_mad(new)) > limit or not 1 / (1 + limit) <= ratio <= 1 + limit:
         return (f"the machine's own speed differed: its speed probe took x {ratio:.3g} as long (spread "
-                f"+-{100 * _spread(base):.0f} % and +-{100 * _spread(new):.0f} %; the limit is "
+                f"+-{100 * relative_mad(base):.0f} % and +-{100 * relative_mad(new):.0f} %; the limit is "
                 f"+-{100 * limit:.0f} %)")
     return ""
 

@@ -17,7 +17,8 @@ Measures (a measure's name is its family, the rung or render, and for timings th
   fragments, shade, resolve, total), its band the interquartile range of the samples and its
   standard error that of a median, 1.2533 sigma / sqrt(n), with sigma = 1.4826 MAD (the normal
   value of the median absolute deviation: on a shared machine a quarter of the frames or more can
-  be 5 times slower, which would blow the IQR's estimate of sigma up, not the MAD's); up is worse.
+  be 5 times slower, which would blow the IQR's estimate of sigma up, not the MAD's; both from
+  validation.timings); up is worse.
   A timing taken while the machine itself ran at another speed (:func:`mark_busy`: the speed probe
   beside its frames unsteady, or off the series' typical speed, by more than compare's limit, 5 %
   for the factor 1.1), or one where the render's other passes moved with it
@@ -35,7 +36,6 @@ crashed) is a gap: a point without a value in every series of its machine and br
 from __future__ import annotations
 
 import math
-import statistics
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,10 +45,10 @@ import sqlalchemy as sa
 
 from validation.history import commits, schema
 from validation.measure.agreement import agreement
+from validation.timings import median, median_and_stderr, relative_mad
 
 __all__ = ["RunInfo", "Point", "Series", "read_history", "measure_series", "family", "up_is_worse",
-           "FAMILIES", "median_stderr", "mark_busy",
-           "mark_moved_together", "others_moved"]
+           "FAMILIES", "mark_busy", "mark_moved_together", "others_moved"]
 
 FAMILIES = ("noise_free", "agreement", "timing")
 
@@ -164,14 +164,6 @@ def read_history(history, repo: Path | None = None, ref: str | None = None) -> l
 
 # --------------------------------------------------------------------------- the measures
 
-def median_stderr(samples) -> tuple[float, float, float, float]:
-    """(median, its standard error, q25, q75) of timing samples (module docstring)."""
-    x = np.asarray(samples, np.float64)
-    q25, med, q75 = (float(v) for v in np.percentile(x, [25, 50, 75]))
-    sigma = 1.4826 * float(np.median(np.abs(x - med)))
-    return med, 1.2533 * sigma / math.sqrt(x.size), q25, q75
-
-
 def _binomial(k: int, n: int) -> float:
     return math.sqrt((k + 1) * (n - k + 1) / (n + 2) ** 3)
 
@@ -267,11 +259,11 @@ def _points(history, agree: _Agreement) -> dict[int, dict[tuple[str, str], Point
                 continue
             probe = [float(x) for x in (r["meta"] or {}).get("speed_probe") or [] if x and x > 0]
             timed_on = (r["meta"] or {}).get("machine_key")      # a cluster worker's; None: the run's
-            pm = statistics.median(probe) if probe else None
-            ps = statistics.median(abs(x - pm) for x in probe) / pm if probe else None
+            pm = median(probe) if probe else None
+            ps = relative_mad(probe) if probe else None
             for p, xs in samples.get(r["id"], {}).items():
                 if xs:
-                    med, se, q25, q75 = median_stderr(xs)
+                    med, se, q25, q75 = median_and_stderr(xs)
                     out[run_id][(name, f"timing/{rid}/{p}")] = Point(run_id, med, se, q25, q75, len(xs), pm, ps,
                                                                      timed_on=timed_on)
     return out
@@ -306,7 +298,7 @@ def mark_busy(points: list[Point], limit: float) -> None:
     probes = [p.probe for p in points if p.value is not None and p.probe]
     if not probes:
         return
-    typical = statistics.median(probes)
+    typical = median(probes)
     for p in points:
         if p.value is None or not p.probe:
             continue
@@ -352,7 +344,7 @@ def others_moved(p: str, ratios: dict[str, float], factor: float) -> float | Non
     others = [x for q, x in ratios.items() if q not in (p, "total")]
     if len(others) < 2:
         return None
-    control = statistics.median(others)
+    control = median(others)
     return None if 1 / factor <= control <= factor else control
 
 
@@ -379,7 +371,7 @@ def _excursions(points: list[Point], window: int, skip: set) -> dict[int, float]
         after = [q.value for q in valued[i + 1:] if q.run not in skip][:window]
         if len(before) < 2 or len(after) < 2:
             continue
-        rl, rr = p.value / statistics.median(before), p.value / statistics.median(after)
+        rl, rr = p.value / median(before), p.value / median(after)
         if (rl > 1) == (rr > 1):
             out[p.run] = min(rl, rr) if rl > 1 else max(rl, rr)
     return out
@@ -388,7 +380,3 @@ def _excursions(points: list[Point], window: int, skip: set) -> dict[int, float]
 def latest(points: list[Point]) -> Point | None:
     return next((p for p in reversed(points) if p.value is not None), None)
 
-
-def spread(points: list[Point]) -> float | None:
-    vals = [p.value for p in points if p.value is not None]
-    return statistics.pstdev(vals) if len(vals) > 1 else None

@@ -35,12 +35,12 @@ costs in Mitsuba time), and the relMSE of each against the truth (what dropping 
 from __future__ import annotations
 
 import math
-import statistics
 from dataclasses import replace
 
 import phong
 from phong import effects as phong_effects
 from validation.measure import metrics
+from validation.timings import mad, median
 
 __all__ = ["effect_costs", "render_count", "NATIVE_EFFECTS"]
 
@@ -74,13 +74,7 @@ def _without(scene, effect: str, backend: str):
 
 
 def _median(xs) -> float | None:
-    return float(statistics.median(xs)) if xs else None
-
-
-def _mad(xs) -> float:
-    """The median absolute deviation of the run times: their noise."""
-    m = statistics.median(xs)
-    return float(statistics.median(abs(x - m) for x in xs))
+    return median(xs) if xs else None
 
 
 def _native_costs(scene, renderer, effects, truth, k, settings, progress, frame_s):
@@ -116,7 +110,7 @@ def _native_costs(scene, renderer, effects, truth, k, settings, progress, frame_
     out = {}
     for e in names:
         t_without = _median(times[e])
-        noise = math.hypot(_mad(times["with"]), _mad(times[e]))
+        noise = math.hypot(mad(times["with"]), mad(times[e]))
         out[e] = {"with_s": t_with, "without_s": t_without, "cost_s": t_with - t_without, "noise_s": noise,
                   "rel_mse_with": rel_with, "rel_mse_without": metrics.relative_mse(images[e], truth),
                   "without": ("1 sample per area light instead of "

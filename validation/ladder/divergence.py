@@ -113,6 +113,7 @@ from validation.mitsuba.reference import render_reference
 from validation.mitsuba.scene import choose_integrator
 from validation.progress import NoProgress
 from validation.stability.limits import reference_limits
+from validation.timings import median
 
 __all__ = ["LadderSettings", "Render", "Rung", "AgreementCheck", "Ladder", "ladder", "fit_scale", "signed_map",
            "required_tests", "default_render", "DEFAULT_SUPERSAMPLE", "STEPS", "NATIVE_RUNGS", "scene_fits",
@@ -427,7 +428,7 @@ def _native(renderer, rid, label, shading, model, k, progress, buffers=False, ru
             advance(2 + i)
     frame.buffers = first.buffers
     st = frame.stats
-    medians = {key: float(np.median(v)) for key, v in samples.items()}
+    medians = {key: median(v) for key, v in samples.items()}
     meta = {"kind": "native", "shading": shading, "model": model, "supersample": k,
             "phong_parameters": renderer.phong_parameters,
             "first_frame_s": float(first.timings["total"]), "timings": medians, "timing_samples": samples,

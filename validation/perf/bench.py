@@ -62,7 +62,6 @@ import gc
 import os
 import platform
 import resource
-import statistics
 import sys
 import time
 from dataclasses import dataclass
@@ -80,6 +79,7 @@ from phong import geometry
 from phong.scene import Ambient, Camera, Material, Object, PointLight, RenderSettings, Scene
 from validation.machine import cpu_name
 from validation.perf.llvmpipe import Llvmpipe
+from validation.timings import median, quartiles
 
 SHADINGS = ("flat", "gouraud", "phong")
 PASSES = ("vertex", "setup", "fragments", "shade", "resolve", "total")
@@ -214,7 +214,7 @@ def copy_bandwidth(mib: int = 512, repeats: int = 5) -> dict:
         t0 = time.perf_counter()
         np.copyto(dst, src)
         times.append(time.perf_counter() - t0)
-    t = _median(times)
+    t = median(times)
     return {"bytes": int(src.nbytes), "seconds": t, "bytes_per_s": src.nbytes / t, "repeats": repeats,
             "statistic": "median", "what": "np.copyto of a float32 array, bytes copied per second"}
 
@@ -261,7 +261,7 @@ def suite_first_frames(paths, backend: str = "llvm", progress=None, nexts: int =
                      "width": int(st["width"]), "height": int(st["height"]), "shading": st["shading"],
                      "model": st["model"], "supersample": int(st["supersample"]), "shadow_maps": st["shadow_maps"],
                      "setup_s": t1 - t0, "first_frame_s": t2 - t1, "shadow_build_s": first.timings.get("shadows"),
-                     "first_total_s": t2 - t0, "next_frame_s": _median(times),
+                     "first_total_s": t2 - t0, "next_frame_s": median(times),
                      "under_limit": (t2 - t0) < FIRST_FRAME_LIMIT_S})
     return rows
 
@@ -319,14 +319,10 @@ def compare_images(native: np.ndarray, gl: np.ndarray) -> dict:
             "coverage_mismatch": int(((a.max(-1) > 0) != (b.max(-1) > 0)).sum())}
 
 
-def _median(xs):
-    return float(statistics.median(xs))
-
-
-def _spread(xs) -> dict:
+def _min_and_quartiles(xs) -> dict:
     """Minimum and quartiles of frame times (the spread shows how noisy the machine was)."""
-    q = np.percentile(np.asarray(xs, dtype=np.float64), [25, 75])
-    return {"min_s": float(min(xs)), "p25_s": float(q[0]), "p75_s": float(q[1])}
+    q25, q75 = quartiles(xs)
+    return {"min_s": float(min(xs)), "p25_s": q25, "p75_s": q75}
 
 
 class Bench:
@@ -395,14 +391,14 @@ class Bench:
         out = {
             "mesh": mesh, "triangles": glmesh.triangles, "size": size, "pixels": size * size,
             "shading": shading, "frames": self.s.frames, "warmup": self.s.warmup,
-            "native": {"median_s": _median(frames["native"]), **_spread(frames["native"]),
+            "native": {"median_s": median(frames["native"]), **_min_and_quartiles(frames["native"]),
                        "first_frame_s": first["native"], "frames_s": frames["native"],
-                       "breakdown_s": {k: _median(v) for k, v in passes.items()},
+                       "breakdown_s": {k: median(v) for k, v in passes.items()},
                        "scene_setup_s": setup_s,   # phong.Renderer(scene): geometry + upload, once
                        "fragments": int(stats.get("fragments", 0)),
                        "screen_triangles": int(stats.get("screen_triangles", 0))},
-            "llvmpipe": {"median_s": _median(frames["llvmpipe"]), **_spread(frames["llvmpipe"]),
-                         "median_no_readback_s": _median(frames["llvmpipe_no_readback"]),
+            "llvmpipe": {"median_s": median(frames["llvmpipe"]), **_min_and_quartiles(frames["llvmpipe"]),
+                         "median_no_readback_s": median(frames["llvmpipe_no_readback"]),
                          "first_frame_s": first["llvmpipe"], "frames_s": frames["llvmpipe"],
                          "frames_no_readback_s": frames["llvmpipe_no_readback"]},
         }

@@ -41,7 +41,6 @@ import itertools
 import math
 import os
 import platform
-import statistics
 import time
 from dataclasses import dataclass
 
@@ -59,6 +58,7 @@ from validation.mitsuba import scene as mitsuba_scene
 from validation.mitsuba.reference import render_reference
 from validation.mitsuba.variant import use_variant
 from validation.store import Cache, digest, file_digest
+from validation.timings import median
 
 __all__ = ["Setting", "grid", "sweep", "sweeps_on", "pareto", "answers", "sentences", "converged", "native_point",
            "mitsuba_point", "point_flip", "CACHE"]
@@ -147,7 +147,7 @@ def time_native(scene: Scene, st: Setting, runs: int, model: str = "physical"):
         t0 = time.perf_counter()
         frame = r.render(st.shading, model, st.supersample)
         times.append(time.perf_counter() - t0)
-    med = statistics.median(times)
+    med = median(times)
     return med, max(0.0, t_first - med), frame.image if runs else first.image
 
 
@@ -163,7 +163,7 @@ def time_mitsuba(scene: Scene, spp: int, runs: int, seed: int = 7):
         t0 = time.perf_counter()
         img = np.asarray(mi.render(mscene, spp=spp, seed=seed + 1 + i), dtype=np.float32)
         times.append(time.perf_counter() - t0)
-    med = statistics.median(times) if times else t_first
+    med = median(times) if times else t_first
     return med, max(0.0, t_first - med), img[..., :3]
 
 
