@@ -73,10 +73,8 @@ def sphere_scene(m: Material, size: int, spp: int):
 
 def _image_measures(native, ref, fg) -> dict:
     """relMSE (noise taken out) and its noise floor, CIEDE2000 and FLIP means, over fg."""
-    a, b, s = (np.asarray(x, np.float64) for x in (native, ref.mean, ref.stderr))
-    den = b * b + metrics.REL_MSE_EPS
-    rel = float(np.mean((((a - b) ** 2 - s * s) / den)[fg]))
-    floor = float(np.mean((s * s / den)[fg]))
+    rel = metrics.noise_free(native, ref.mean, ref.stderr, mask=fg)["rel_mse"]
+    floor = metrics.relative_noise_floor(ref.mean, ref.stderr, mask=fg)
     de_mean, _, de_map = metrics.ciede2000(native, ref.mean)
     f_mean, f_map = metrics.flip(native, ref.mean)
     return {"rel_mse": max(rel, 0.0), "rel_mse_raw": rel, "noise_floor": floor,

@@ -196,6 +196,14 @@ def noise_free(img, ref, stderr, eps: float = REL_MSE_EPS, mask=None) -> dict:
             "rel_mse_eps": float(eps)}
 
 
+def relative_noise_floor(ref, stderr, eps: float = REL_MSE_EPS, mask=None) -> float | None:
+    """The share of a relMSE against ``ref`` that is its own noise, mean over pixels of
+    mean_c s^2 / (ref^2 + eps): what :func:`noise_free`'s relative error takes out (None where the
+    mask selects no pixel)."""
+    _, relative = noise_free_maps(ref, ref, stderr, eps)     # the reference against itself: e = 0, -s^2 terms
+    return masked_mean(-relative, as_mask(mask, relative.shape))
+
+
 def _noise_stderr(v: np.ndarray) -> float | None:
     """sqrt(sum_p v_p) / P: the standard error of a mean of P independent terms of variances v_p."""
     return float(math.sqrt(float(v.sum())) / v.size) if v.size else None

@@ -342,6 +342,21 @@ def test_noise_free_error_removes_the_references_noise():
             sigma_level, nf["rel_mse"], expected, plain)
 
 
+def test_relative_noise_floor_is_what_the_noise_free_error_takes_out():
+    """ref = 1 and s = 0.1 in every channel: the floor is 0.01 / (1 + 0.01) over any mask, and the
+    plain relMSE of an image less the floor is the noise-free relative error."""
+    ref, s = np.ones((4, 5, 3), np.float32), np.full((4, 5, 3), 0.1, np.float32)
+    mask = np.zeros((4, 5), bool)
+    mask[1:3, 2:] = True
+    assert M.relative_noise_floor(ref, s) == pytest.approx(0.01 / 1.01, rel=1e-6)
+    assert M.relative_noise_floor(ref, s, mask=mask) == pytest.approx(0.01 / 1.01, rel=1e-6)
+    assert M.relative_noise_floor(ref, s, mask=np.zeros((4, 5), bool)) is None
+    img = _rand(4, 5, seed=4)
+    nf = M.noise_free(img, ref, s, mask=mask)
+    floor = M.relative_noise_floor(ref, s, mask=mask)
+    assert nf["rel_mse"] == pytest.approx(M.relative_mse(img, ref, mask=mask) - floor, rel=1e-12)
+
+
 def test_noise_free_error_of_an_unbiased_image_is_zero_within_its_standard_error():
     mu = _rand(64, 64, seed=4, lo=0.2, hi=1.0).astype(np.float64)
     zs = []
