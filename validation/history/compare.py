@@ -78,7 +78,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy import special, stats
 
-from validation.history.record import Run, SceneRun
+from validation.history.record import Run, SceneRun, resolve_same_as
 from validation.history.series import others_moved
 from validation.history.settings import (
     FACTOR,
@@ -176,9 +176,7 @@ def _steady(factor: float) -> float:
 # --------------------------------------------------------------------------- the measures
 
 def _digest(scene: SceneRun, rid: str | None, kind: str = "image") -> str | None:
-    r = scene.renders.get(rid) if rid else None
-    while r is not None and r.same_as:
-        r = scene.renders.get(r.same_as)
+    r = resolve_same_as(scene.renders, rid)
     return None if r is None else (r.image if kind == "image" else r.stderr)
 
 

@@ -42,7 +42,7 @@ from markupsafe import Markup
 
 from validation.history.accept import accepted, covers
 from validation.history.changepoints import METHOD, MIN_SIZE, PENALTY_SIGMAS, segment_steps
-from validation.history.record import load_run
+from validation.history.record import load_run, resolve_same_as
 from validation.history.series import (
     FAMILIES,
     Series,
@@ -277,11 +277,7 @@ def _scene_images(history, scene: str, doc: dict, previews: _Previews, limit: in
 
 
 def _digest(scene, rid):
-    r = scene.renders.get(rid)
-    seen = set()
-    while r is not None and r.same_as and r.same_as not in seen:
-        seen.add(r.same_as)
-        r = scene.renders.get(r.same_as)
+    r = resolve_same_as(scene.renders, rid)
     return None if r is None else r.image
 
 

@@ -17,7 +17,9 @@ from __future__ import annotations
 import datetime as _dt
 import json
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
+from typing import Callable, Mapping
 
 import numpy as np
 import sqlalchemy as sa
@@ -28,8 +30,8 @@ from validation.history import schema
 from validation.history.images import image_digest
 from validation.machine import machine_key
 
-__all__ = ["Render", "Rung", "Check", "SceneRun", "Run", "read_report", "record_run", "load_run", "from_document",
-           "read_document", "report_files"]
+__all__ = ["Render", "resolve_same_as", "Rung", "Check", "SceneRun", "Run", "read_report", "record_run", "load_run",
+           "from_document", "read_document", "report_files"]
 
 
 @dataclass
@@ -53,6 +55,21 @@ class Render:
         """The machine key of the process that timed this render's frames (the worker's, in a
         distributed run), or the run's for a render that records none (a run before they did)."""
         return self.meta.get("machine_key") or run_key
+
+
+def resolve_same_as(renders: Mapping, rid: str | None, same_as: Callable = attrgetter("same_as")):
+    """The render whose image ``rid``'s is: ``renders[rid]``, followed along ``same_as`` (the id of the
+    render it is the same image as, a Render's attribute or, with ``same_as=itemgetter("same_as")``,
+    a row's column) to one with an image of its own. None where ``rid`` names no render, the chain
+    leads to one that is not there, or it comes round to a render it passed (a corrupt history)."""
+    r = renders.get(rid) if rid else None
+    seen = set()
+    while r is not None and same_as(r):
+        if same_as(r) in seen:
+            return None
+        seen.add(same_as(r))
+        r = renders.get(same_as(r))
+    return r
 
 
 @dataclass

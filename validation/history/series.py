@@ -38,12 +38,14 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from dataclasses import dataclass, field
+from operator import itemgetter
 from pathlib import Path
 
 import numpy as np
 import sqlalchemy as sa
 
 from validation.history import commits, schema
+from validation.history.record import resolve_same_as
 from validation.measure.agreement import agreement
 from validation.timings import median, median_and_stderr, relative_mad
 
@@ -51,6 +53,7 @@ __all__ = ["RunInfo", "Point", "Series", "read_history", "measure_series", "fami
            "FAMILIES", "mark_busy", "mark_moved_together", "others_moved"]
 
 FAMILIES = ("noise_free", "agreement", "timing")
+SAME_AS = itemgetter("same_as")      # a render row's: the render whose image it is
 
 
 def family(measure: str) -> str:
@@ -194,15 +197,6 @@ class _Agreement:
         return a.fraction_passed, a.pixels_tested - a.pixels_failed, a.pixels_tested
 
 
-def _resolve(renders: dict, rid: str | None) -> dict | None:
-    r = renders.get(rid) if rid else None
-    seen = set()
-    while r is not None and r["same_as"] and r["same_as"] not in seen:
-        seen.add(r["same_as"])
-        r = renders.get(r["same_as"])
-    return r
-
-
 def _scene_rows(history):
     """{scene row id: (run id, name)}, {scene id: {render id: row}}, {scene id: [rung rows]}, and
     {render row id: {pass: [seconds]}}."""
@@ -241,9 +235,9 @@ def _points(history, agree: _Agreement) -> dict[int, dict[tuple[str, str], Point
     out: dict[int, dict] = defaultdict(dict)
     for sid, (run_id, name) in scenes.items():
         rs = renders.get(sid, {})
-        truth = _resolve(rs, "truth")
+        truth = resolve_same_as(rs, "truth", SAME_AS)
         for g in rungs.get(sid, []):
-            r = _resolve(rs, g["render"])
+            r = resolve_same_as(rs, g["render"], SAME_AS)
             if r is None or r["side"] != "native" or g["against"] != "truth":
                 continue
             v, s = g["noise_free_rel_mse"], _noise_stderr(g)
