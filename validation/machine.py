@@ -18,8 +18,6 @@ process holds one), and a pass of the renderer moves with it.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import platform
 import socket
@@ -32,6 +30,7 @@ import numpy as np
 import phong
 import validation
 from phong.backend import types_for
+from validation.store import json_digest
 
 __all__ = ["cpu_name", "environment", "machine_key", "here", "share_cores", "shared_by", "SHARED_BY_ENV", "speed_probe",
            "MACHINE_KEY_FIELDS"]
@@ -100,7 +99,7 @@ def machine_key(env: dict | None, backend: str) -> str:
     parts["backend"] = backend
     if env.get("machine", {}).get("shared_by"):         # only then: a lone process's key is as it always was
         parts["machine.shared_by"] = env["machine"]["shared_by"]
-    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+    return json_digest(parts)[:16]
 
 
 def here(backend: str = "llvm") -> dict:

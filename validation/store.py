@@ -39,8 +39,8 @@ import numpy as np
 from phong.image import atomic_write
 from validation.errors import CliError
 
-__all__ = ["cache_dir", "using_cache", "recording", "note_written", "locked", "digest", "file_digest", "write_with",
-           "write_text", "write_json", "check_writable", "Staging", "Cache", "CacheEntry"]
+__all__ = ["cache_dir", "using_cache", "recording", "note_written", "locked", "digest", "json_digest", "file_digest",
+           "write_with", "write_text", "write_json", "check_writable", "Staging", "Cache", "CacheEntry"]
 
 
 # --------------------------------------------------------------------------- digests
@@ -75,6 +75,12 @@ def digest(obj) -> str:
 
     feed(obj)
     return h.hexdigest()
+
+
+def json_digest(value) -> str:
+    """SHA-256 (hex) of a JSON value as ``json.dumps(value, sort_keys=True)`` writes it: the key of
+    plain data whose text is its identity (a machine's key, an environment's)."""
+    return hashlib.sha256(json.dumps(value, sort_keys=True).encode()).hexdigest()
 
 
 def file_digest(path) -> str:

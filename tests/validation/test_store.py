@@ -95,3 +95,12 @@ def test_cache_round_trip_and_a_corrupt_entry_is_removed(tmp_path):
         assert cache.load(other) is None
     with pytest.raises(ValueError):
         cache.path("../../etc/passwd")
+
+
+def test_json_digest_is_the_sha256_of_the_sorted_json_text():
+    """Keys sorted, json's default separators: a dict's order does not change its key, a value does."""
+    import hashlib
+    text = '{"a": [1, 2.5, null], "b": "x"}'
+    assert store.json_digest({"b": "x", "a": [1, 2.5, None]}) == hashlib.sha256(text.encode()).hexdigest()
+    assert store.json_digest({"a": [1, 2.5, None], "b": "x"}) == store.json_digest({"b": "x", "a": [1, 2.5, None]})
+    assert store.json_digest({"a": 1}) != store.json_digest({"a": 1.0})

@@ -90,9 +90,9 @@ def command(args) -> int:
 def _command(args) -> int:
     import contextlib
     import dataclasses
-    import datetime
 
     import phong
+    from validation.clock import utc_now
     from validation.cluster.client import connect
     from validation.commands.common import interrupted, warnings_to_stderr
     from validation.errors import CliError
@@ -133,7 +133,7 @@ def _command(args) -> int:
             raise
         rows = study.measures(results, args.region)
         doc = {"format": study.FORMAT, "scene": variants[0].scene.name, "file": str(args.scene),
-               "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+               "created": utc_now(),
                "command": command_line(args),
                "vary": [{"key": a.key, "values": list(a.values), "spacing": a.spacing} for a in axes],
                "settings": {**dataclasses.asdict(settings), "spp": "scene" if args.spp == 0 else args.spp},

@@ -21,7 +21,6 @@ the roughness values within it, as ranges of the grid ("0.02-0.35": every grid v
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
 import time
 from pathlib import Path
 
@@ -30,6 +29,7 @@ import numpy as np
 import phong
 from phong.materials import FittedTable
 from phong.scene import Material
+from validation.clock import utc_now
 from validation.fit import document as fit_document
 from validation.fit import fit as fitting
 from validation.fit import page
@@ -203,7 +203,7 @@ def write(root, result: dict, images: dict, argv: list[str]) -> dict:
     write_table(root / "atlas", result)
     samples = len(fitting.directions.direction_set(result["settings"]["samples"]))
     doc = dict(result, schema="phong-validation/atlas", schema_version=1,
-               created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), command=list(argv),
+               created=utc_now(), command=list(argv),
                versions=environment()["versions"], figures=figures, sheet="atlas_spheres.png",
                sentences=sentences(result), samples=samples,
                metric_text=fit_document.METRIC_TEXT[result["settings"]["metric"]])

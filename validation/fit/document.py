@@ -15,11 +15,11 @@ and "fitted" are the Phong lobe's, both errors in the same metric on the same di
 """
 from __future__ import annotations
 
-import datetime as _dt
 import math
 import re
 
 from phong.materials import material_digest
+from validation.clock import utc_now
 from validation.fit import fit as fitting
 from validation.fit import page
 from validation.fit.fit import FITTED_BSDFS
@@ -98,7 +98,7 @@ def document(pairs, fits: dict, metric: str, samples: int, seed: int, argv: list
                         "figures": {"lobes": f"fit/{stem}_lobes.png", "residuals": f"fit/{stem}_residuals.png"}})
     env = environment()
     return finite({"schema": SCHEMA, "schema_version": 1,
-                    "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                    "created": utc_now(),
                     "command": list(argv), "metric": metric, "metric_text": METRIC_TEXT[metric],
                     "samples": next((f["phong"].samples for f in fits.values()), samples), "seed": seed,
                     "versions": env["versions"], "table": table, "fits": entries})

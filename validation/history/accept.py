@@ -23,13 +23,13 @@ What it changes:
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
 import getpass
 from dataclasses import dataclass
 from pathlib import Path
 
 import sqlalchemy as sa
 
+from validation.clock import utc_now
 from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.compare import Comparison, compare
@@ -131,7 +131,7 @@ def accept(history, scenes: list[str], run_name: str, note: str, measure: str | 
         if measure is not None:
             _check_measure(measure, run_measures(run, scene), scene, run)
     name, email = who()
-    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    now = utc_now()
     with history.transaction() as conn:
         for scene in scenes:
             conn.execute(sa.insert(schema.accepted).values(run_id=run.id, scene=scene, measure=measure,

@@ -37,9 +37,7 @@ the parent) leaves the commits done before it recorded and nothing of the one it
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
 import fcntl
-import hashlib
 import json
 import os
 import re
@@ -55,6 +53,7 @@ from pathlib import Path
 
 import sqlalchemy as sa
 
+from validation.clock import utc_now
 from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.database import open_history
@@ -63,7 +62,7 @@ from validation.history.settings import ENV_MODES, RESERVED_OPTIONS
 from validation.machine import SHARED_BY_ENV, machine_key, shared_by
 from validation.machine import environment as machine_environment
 from validation.progress import rich_progress
-from validation.store import cache_dir
+from validation.store import cache_dir, json_digest
 
 __all__ = ["Outcome", "Backfill", "CommitRun", "backfill", "line", "remove_worktrees", "environment", "dependencies",
            "ENV_MODES", "RESERVED_OPTIONS"]
@@ -181,8 +180,7 @@ def environment(worktree: Path, env_dir: Path, mode: str = "shared", log=None) -
     py = f"{sys.version_info.major}.{sys.version_info.minor}"
     own = _own_dependencies() if mode == "shared" else None
     install = [] if own is not None and own["dependencies"] == deps["dependencies"] else deps["dependencies"]
-    key = hashlib.sha256(json.dumps([mode, py, sys.prefix if mode == "shared" else "", install],
-                                    sort_keys=True).encode()).hexdigest()[:16]
+    key = json_digest([mode, py, sys.prefix if mode == "shared" else "", install])[:16]
     env = env_dir / f"{mode}-py{py}-{key}"
     python = env / "bin" / "python"
     env_dir.mkdir(parents=True, exist_ok=True)
@@ -214,10 +212,6 @@ def environment(worktree: Path, env_dir: Path, mode: str = "shared", log=None) -
 
 def _git(repo: Path, args: list[str], check: bool = True) -> subprocess.CompletedProcess:
     return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, check=check, timeout=300)
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def _last_line(text: str) -> str:
@@ -287,7 +281,7 @@ class CommitRun:
         try:
             with h.transaction() as conn:
                 return int(conn.execute(sa.insert(schema.runs).values(
-                    created=_now(), recorded=_now(), commit_sha=sha, branch=self.branch, dirty=False,
+                    created=utc_now(), recorded=utc_now(), commit_sha=sha, branch=self.branch, dirty=False,
                     machine_key=machine_key(env, backend), machine=env["machine"], versions=env["versions"],
                     settings={"backend": backend, "run_options": self.run_options}, command=command, report=None,
                     exit_status=status, seconds=seconds, failure=why[:2000])).inserted_primary_key[0])

@@ -30,7 +30,6 @@ blue darker, red brighter, over a symmetric range rounded up to 1, 2 or 5 x 10^n
 """
 from __future__ import annotations
 
-import datetime as _dt
 import json
 import re
 import shutil
@@ -40,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from markupsafe import Markup
 
+from validation.clock import utc_now
 from validation.history.accept import accepted, covers
 from validation.history.changepoints import METHOD, MIN_SIZE, PENALTY_SIGMAS, segment_steps
 from validation.history.record import load_run, resolve_same_as
@@ -171,7 +171,7 @@ def build(history, repo: Path | None = None, ref: str | None = None) -> dict:
                                            "drjit_threads": None, "platform": None})
     return finite({
         "schema": SCHEMA, "schema_version": 1,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": utc_now(),
         "history": history.where,
         "method": {"text": METHOD, "penalty_sigmas": PENALTY_SIGMAS, "penalty": "sigmas^2 + 2 ln n",
                    "min_size": MIN_SIZE, "timing_factor": FACTOR, "timing_resolution_s": TIMING_RESOLUTION_S},

@@ -14,7 +14,6 @@ every row in one transaction: a run that fails or is killed part way leaves no r
 """
 from __future__ import annotations
 
-import datetime as _dt
 import json
 from dataclasses import dataclass, field
 from operator import attrgetter
@@ -25,6 +24,7 @@ import numpy as np
 import sqlalchemy as sa
 
 from phong.image import ImageError, read_exr
+from validation.clock import utc_now
 from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.images import image_digest
@@ -253,10 +253,6 @@ def read_report(folder, doc: dict | None = None) -> Run:
 
 # --------------------------------------------------------------------------- the database
 
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-
-
 def _insert(conn, table, **values) -> int:
     return conn.execute(sa.insert(table).values(**values)).inserted_primary_key[0]
 
@@ -297,7 +293,7 @@ def record_run(history, doc: dict, folder) -> int:
         raise HistoryError(f"{history.images.folder}: cannot store the run's images ({e})") from None
     run = from_document(doc, digests, history.where)
     with history.transaction() as conn:
-        run_id = _insert(conn, schema.runs, created=run.created or _now(), recorded=_now(), commit_sha=run.commit,
+        run_id = _insert(conn, schema.runs, created=run.created or utc_now(), recorded=utc_now(), commit_sha=run.commit,
                          branch=run.branch, dirty=run.dirty, machine_key=run.machine_key, machine=run.machine,
                          versions=run.versions, settings=run.settings, command=run.command,
                          report=str(folder), exit_status=run.exit_status, seconds=run.seconds)

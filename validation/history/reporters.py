@@ -10,13 +10,13 @@ Every writer is atomic (validation.store).
 """
 from __future__ import annotations
 
-import datetime as _dt
 import sys
 
 from junit_xml import TestCase, TestSuite, to_xml_report_string
 from rich.console import Console
 from rich.table import Table
 
+from validation.clock import utc_now
 from validation.history.compare import Comparison, Finding
 from validation.report.document import finite
 
@@ -33,7 +33,7 @@ def _run(r) -> dict:
 
 def as_json(c: Comparison) -> dict:
     return finite({"schema": SCHEMA, "schema_version": 1,
-                   "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                   "created": utc_now(),
                    "base": _run(c.base), "new": _run(c.new), "settings": c.settings, "notes": c.notes,
                    "regression": bool(c.regressions), "exit_status": c.exit_status, "counts": c.counts(),
                    "regressions": [f.name for f in c.regressions], "findings": [f.as_dict() for f in c.findings]})

@@ -8,7 +8,6 @@ A change that renames or removes a key bumps SCHEMA_VERSION; added keys do not.
 """
 from __future__ import annotations
 
-import datetime as _dt
 import itertools
 import json
 import math
@@ -17,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from validation.clock import utc_now
 from validation.ladder import divergence
 from validation.machine import environment, machine_key
 from validation.measure import agreement, metrics
@@ -192,7 +192,7 @@ def document(entries: list[dict], settings: dict, argv: list[str], seconds: floa
     env = environment()
     machine = dict(env["machine"], key=machine_key(env, settings.get("backend", "llvm")), timed_on=timed_on(entries))
     doc = {"schema": SCHEMA, "schema_version": SCHEMA_VERSION,
-           "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+           "created": utc_now(),
            "command": list(argv), "settings": settings, "versions": env["versions"],
            "machine": machine, "summary": _summary(entries, seconds, exit_status, errors or []),
            "scenes": entries}
