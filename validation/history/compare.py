@@ -86,9 +86,8 @@ from validation.history.settings import (
     TIMING_RESOLUTION_S,
     TIMING_SIGNIFICANCE,
 )
-from validation.ladder.divergence import fit_scale
 from validation.measure.agreement import agreement, p_values, sidak
-from validation.measure.metrics import REL_MSE_EPS, noise_free_maps
+from validation.measure.metrics import REL_MSE_EPS, fit_scale, noise_free_maps
 from validation.timings import median, relative_mad
 
 __all__ = ["Finding", "Comparison", "compare", "min_p", "samples_needed", "FACTOR", "TIMING_SIGNIFICANCE",

@@ -89,7 +89,6 @@ every test, "none" none. A test not required is still run and reported.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field, replace
 
@@ -115,7 +114,7 @@ from validation.progress import NoProgress
 from validation.stability.limits import reference_limits
 from validation.timings import median
 
-__all__ = ["LadderSettings", "Render", "Rung", "AgreementCheck", "Ladder", "ladder", "fit_scale", "signed_map",
+__all__ = ["LadderSettings", "Render", "Rung", "AgreementCheck", "Ladder", "ladder",
            "required_tests", "default_render", "DEFAULT_SUPERSAMPLE", "STEPS", "NATIVE_RUNGS", "scene_fits",
            "brdf_gap"]
 
@@ -269,46 +268,24 @@ def truth_level(truth: np.ndarray, foreground: np.ndarray) -> float:
     return float(np.percentile(y, 99)) if y.size else 1.0
 
 
-def signed_map(a, b, level: float) -> np.ndarray:
-    """(H, W) float32 d = (Y(a) - Y(b)) / (Y(b) + 0.01 level): the relative luminance difference."""
-    ya, yb = luminance(a), luminance(b)
-    return ((ya - yb) / (yb + 0.01 * level)).astype(np.float32)
-
-
-def fit_scale(x, y, mask) -> float:
-    """The least-squares exposure scale s = sum(x y) / sum(x x) over mask's pixels, all channels."""
-    xs, ys = np.asarray(x, np.float64)[mask], np.asarray(y, np.float64)[mask]
-    xx = float(np.sum(xs * xs))
-    s = float(np.sum(xs * ys)) / xx if xx > 0 else 1.0
-    return s if math.isfinite(s) and s > 0 else 1.0
-
-
-def combined_stderr(*errs) -> np.ndarray | None:
-    """sqrt(sum sigma_i^2) of the standard errors given (None entries are native: 0)."""
-    es = [np.asarray(e, np.float64) for e in errs if e is not None]
-    if not es:
-        return None
-    return np.sqrt(sum(e * e for e in es)).astype(np.float32)
-
-
 def measure(a: Render, b: Render, buffers, extra_regions: dict, level: float, scale: float = 1.0,
             flip: bool = True):
     """(summary, signed map, z map) of render a (times scale) against render b (module docstring)."""
     img = a.image * np.float32(scale) if scale != 1.0 else a.image
-    err = combined_stderr(a.stderr, b.stderr)
+    err = metrics.combined_stderr(a.stderr, b.stderr)
     same = np.array_equal(img, b.image)       # FLIP of an image against itself is 0: skip its cost
     summary, maps = metrics.compare(img, b.image, err, buffers, flip=flip and not same, extra_regions=extra_regions)
     if flip and same:
         for part in [summary, summary.get("foreground", {}), *summary.get("regions", {}).values()]:
             if part:
                 part["flip_mean"] = 0.0 if part.get("pixels") else None
-    return summary, signed_map(img, b.image, level), maps.get("z")
+    return summary, metrics.signed_map(img, b.image, level), maps.get("z")
 
 
 def noise_test(a: Render, b: Render, buffers, scale: float = 1.0) -> dict:
     """The agreement test of a against b with the combined standard error (b must be Mitsuba)."""
     img = a.image * np.float32(scale) if scale != 1.0 else a.image
-    err = combined_stderr(a.stderr, b.stderr)
+    err = metrics.combined_stderr(a.stderr, b.stderr)
     return agreement.agreement(img, b.image, err, buffers=buffers).as_dict()
 
 
@@ -594,7 +571,7 @@ def _rungs(renders, buffers, extra, level, required) -> list[Rung]:
         rung = Rung(step, rid, title, changes, gap, rid, base, _expected(rid, renders, required))
         a = renders[rid]
         if rid == "native_classic":
-            rung.scale = fit_scale(a.image, truth.image, np.asarray(buffers["object"]) >= 0)
+            rung.scale = metrics.fit_scale(a.image, truth.image, np.asarray(buffers["object"]) >= 0)
             rung.note = (f"the classic image times s = {rung.scale:.6g} (least squares against the truth "
                          f"over foreground pixels), then compared")
         scale = rung.scale or 1.0

@@ -80,8 +80,8 @@ from validation.measure.images import (
 )
 from validation.measure.regions import REGIONS, regions
 
-__all__ = ["REL_MSE_EPS", "ciede2000", "ciede2000_exposure", "compare", "flip", "noise_free", "noise_free_maps",
-           "relative_mse", "rmse"]
+__all__ = ["REL_MSE_EPS", "ciede2000", "ciede2000_exposure", "combined_stderr", "compare", "fit_scale", "flip",
+           "noise_free", "noise_free_maps", "relative_noise_floor", "relative_mse", "rmse", "signed_map"]
 
 #: eps of :func:`relative_mse`: (img - ref)^2 / (ref^2 + eps), as in Rousselle et al. 2011 / Mitsuba.
 REL_MSE_EPS = 1e-2
@@ -370,6 +370,35 @@ def flip(img, ref) -> tuple[float, np.ndarray]:
     """
     mean, fmap, _ = _flip(img, ref)
     return mean, fmap
+
+
+# ---------------------------------------------------------------------------------------------
+# an exposure scale, a signed map, a combined standard error
+
+
+def fit_scale(x, y, mask) -> float:
+    """The least-squares exposure scale s = sum(x y) / sum(x x) over mask's pixels, all channels
+    (1 where it is not a finite positive number): what makes a unitless model's image comparable."""
+    xs, ys = np.asarray(x, np.float64)[mask], np.asarray(y, np.float64)[mask]
+    xx = float(np.sum(xs * xs))
+    s = float(np.sum(xs * ys)) / xx if xx > 0 else 1.0
+    return s if math.isfinite(s) and s > 0 else 1.0
+
+
+def signed_map(a, b, level: float) -> np.ndarray:
+    """(H, W) float32 d = (Y(a) - Y(b)) / (Y(b) + 0.01 level): the relative luminance difference,
+    ``level`` the scale below which a dark pixel of b does not blow it up."""
+    ya, yb = luminance(a), luminance(b)
+    return ((ya - yb) / (yb + 0.01 * level)).astype(np.float32)
+
+
+def combined_stderr(*errs) -> np.ndarray | None:
+    """sqrt(sum sigma_i^2) of the standard errors given (None entries are native: 0), float32;
+    None where none is given."""
+    es = [np.asarray(e, np.float64) for e in errs if e is not None]
+    if not es:
+        return None
+    return np.sqrt(sum(e * e for e in es)).astype(np.float32)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -95,7 +95,7 @@ def _measure_extra(ladder, r) -> tuple[float | None, dict]:
     """(scale, comparison against the truth) of a native render outside the ladder (classic: scaled)."""
     truth = ladder.renders["truth"]
     fg = np.asarray(ladder.buffers["object"]) >= 0
-    scale = divergence.fit_scale(r.image, truth.image, fg) if r.meta.get("model") in UNITLESS else None
+    scale = metrics.fit_scale(r.image, truth.image, fg) if r.meta.get("model") in UNITLESS else None
     summary, _, _ = divergence.measure(r, truth, ladder.buffers, {}, 1.0, scale or 1.0)
     return scale, finite(summary)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from phong.image import write_exr
-from validation.ladder.divergence import fit_scale
+from validation.measure.metrics import fit_scale
 from validation.report import figures
 from validation.report.document import UNITLESS, finite
 

@@ -2,7 +2,6 @@
 classic model's exposure scale, the signed map."""
 import dataclasses
 
-import numpy as np
 import pytest
 
 import phong
@@ -56,21 +55,3 @@ def test_a_surface_drawn_twice_needs_no_agreement():
     assert divergence._coincident_faces(once) == 0
 
 
-def test_fit_scale_is_least_squares():
-    rng = np.random.default_rng(1)
-    x = rng.uniform(0.1, 1, (6, 5, 3))
-    mask = np.ones((6, 5), bool)
-    mask[0] = False
-    assert divergence.fit_scale(x, 2.5 * x, mask) == pytest.approx(2.5)
-    y = 2.0 * x + rng.normal(0, 0.01, x.shape)
-    s = divergence.fit_scale(x, y, mask)
-    assert s == pytest.approx(np.sum(x[mask] * y[mask]) / np.sum(x[mask] ** 2))
-    assert divergence.fit_scale(np.zeros_like(x), y, mask) == 1.0
-
-
-def test_signed_map_is_relative_luminance_difference():
-    b = np.full((2, 2, 3), 0.5, np.float32)
-    a = b * 1.1
-    d = divergence.signed_map(a, b, level=1.0)
-    assert d == pytest.approx(np.full((2, 2), 0.05 / 0.51), rel=1e-5)
-    assert (divergence.signed_map(b, a, 1.0) < 0).all()

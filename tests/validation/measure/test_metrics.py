@@ -416,3 +416,30 @@ def test_noise_free_error_has_the_standard_error_of_the_references_noise():
             spread = float(np.mean([r[f"{key}_stderr"] for r in runs]))
             assert low < noise / scatter < high, (channels, key, scatter, noise)
             assert spread > 2 * scatter, (channels, key, scatter, spread)
+
+
+def test_fit_scale_is_least_squares():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0.1, 1, (6, 5, 3))
+    mask = np.ones((6, 5), bool)
+    mask[0] = False
+    assert M.fit_scale(x, 2.5 * x, mask) == pytest.approx(2.5)
+    y = 2.0 * x + rng.normal(0, 0.01, x.shape)
+    s = M.fit_scale(x, y, mask)
+    assert s == pytest.approx(np.sum(x[mask] * y[mask]) / np.sum(x[mask] ** 2))
+    assert M.fit_scale(np.zeros_like(x), y, mask) == 1.0
+
+
+def test_signed_map_is_relative_luminance_difference():
+    b = np.full((2, 2, 3), 0.5, np.float32)
+    a = b * 1.1
+    d = M.signed_map(a, b, level=1.0)
+    assert d == pytest.approx(np.full((2, 2), 0.05 / 0.51), rel=1e-5)
+    assert (M.signed_map(b, a, 1.0) < 0).all()
+
+
+def test_combined_stderr_adds_variances_and_a_native_image_has_none():
+    three, four = np.full((1, 1, 3), 3.0), np.full((1, 1, 3), 4.0)
+    assert M.combined_stderr(three, None, four) == pytest.approx(np.full((1, 1, 3), 5.0))
+    assert M.combined_stderr(np.full((1, 1, 3), 3.0)).dtype == np.float32
+    assert M.combined_stderr(None, None) is None
