@@ -3,7 +3,8 @@
 
 Writes DIR/fit.json, DIR/fit.html and DIR/fit/*.png (validation.fit.document), atomically (a
 staging folder moved into DIR at the end), and records the fitted parameters in the table the
-native renderer reads (``phong render --phong-parameters fitted``). A scene set without a
+native renderer reads (``phong render --phong-parameters fitted``); a table of the fits goes to
+stdout (validation.fit.console). A scene set without a
 material to fit says so and exits 0, writing nothing.
 
 Exit status: 0 done (a fit that did not converge is reported with its error, and warned about);
@@ -39,13 +40,8 @@ def command_line(args) -> list[str]:
 
 
 def command(args) -> int:
-    import sys
-
-    from rich.console import Console
-    from rich.table import Table
-
     from phong.materials import material_digest
-    from validation.fit import document, table
+    from validation.fit import console, document, table
     from validation.progress import rich_progress
     from validation.publish import figures
     from validation.store import Staging, check_writable, write_json
@@ -69,22 +65,5 @@ def command(args) -> int:
             write_json(staging.root / "fit.json", doc)
             document.write_outputs(staging.root, doc, fits, materials)
             staging.commit()
-        console = Console(width=None if sys.stdout.isatty() else 150, markup=False, highlight=False)
-        t = Table(title=f"phong-validate fit: {len(doc['fits'])} materials, metric {args.metric}, "
-                        f"{doc['samples']} direction pairs", title_justify="left")
-        for col in ("scene", "material", "bsdf", "Phong mapped", "Phong fitted", "alpha mapped", "alpha fitted",
-                    "Blinn mapped", "Blinn fitted", "converged"):
-            t.add_column(col, justify="left" if col in ("scene", "material", "bsdf", "converged") else "right")
-        for e in doc["fits"]:
-            b = e["blinn-phong"]
-            t.add_row(e["scene"], e["material"], e["bsdf"], f"{e['mapped']['error']:.4g}",
-                      f"{e['fitted']['error']:.4g}", f"{e['mapped']['alpha']:.4g}", f"{e['fitted']['alpha']:.4g}",
-                      f"{b['mapped']['error']:.4g}", f"{b['fitted']['error']:.4g}",
-                      "yes" if e["converged"] and b["converged"] else "NO")
-            if not (e["converged"] and b["converged"]):
-                why = e["message"] if not e["converged"] else b["message"]
-                print(f"phong-validate: warning: {e['material']}: a fit stopped before converging ({why}); "
-                      f"its error is reported", file=sys.stderr)
-        console.print(t)
-        console.print(f"fitted parameters -> {path}; report: {outdir / 'fit.html'}")
+        console.print_summary(doc, path, outdir)
     return 0

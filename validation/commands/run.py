@@ -20,8 +20,9 @@ transaction, all or nothing. ``--commit`` / ``--branch`` name the code's version
 
 Exit status: 0 every test that must pass passed; 1 one failed (an agreement test that must pass,
 a scene's stability table, a scene of FOLDER/refused/ that the loader accepted, a scene whose
-cluster task raised); 2 bad input or environment (one line on stderr naming the file and key;
-nothing written), or a lost scheduler (nothing written); 130 interrupted (nothing written).
+cluster task raised: validation.report.outcome, which also assembles metrics.json); 2 bad input or
+environment (one line on stderr naming the file and key; nothing written), or a lost scheduler
+(nothing written); 130 interrupted (nothing written).
 """
 from __future__ import annotations
 
@@ -78,13 +79,6 @@ def sources(args) -> list:
     return [external.parse_image(t) for t in args.image] + [external.parse_renderer(t) for t in args.renderer]
 
 
-def refused(paths) -> list[dict]:
-    """The scenes of FOLDER/refused/ for every folder given: each must be refused by the loader
-    with one line that names the file and the key (validation.stability.checks.check_refused)."""
-    from validation.stability.checks import refused_cases
-    return [r for p in map(Path, paths) if p.is_dir() and (p / "refused").is_dir() for r in refused_cases(p)]
-
-
 def command_line(args) -> list[str]:
     """The command as given (its options in canonical form), for metrics.json."""
     out = ["phong-validate", "run", *map(str, args.scenes), "-o", str(args.output)]
@@ -130,7 +124,7 @@ def _command(args) -> int:
     from validation.ladder import external
     from validation.progress import SceneProgress
     from validation.publish import figures
-    from validation.report import document, pages
+    from validation.report import outcome, pages
     from validation.report.console import print_summary
     from validation.report.scene import scene_report
     from validation.store import Staging, check_writable
@@ -159,19 +153,11 @@ def _command(args) -> int:
             else:
                 entries, errors = run_scenes(pool, scenes, settings, srcs, checked, staging.root)
             where = pool.describe() if pool is not None else {"mode": "in-process"}
-        for e in entries:
-            document.attach_sweep(e, outdir)
-        refusals = refused(args.scenes)
-        failed = any(e["verdict"] == "fail" for e in entries) or any(not r["passed"] for r in refusals) or errors
-        status = 1 if failed else 0
+        refusals = outcome.refused(args.scenes)
+        status = outcome.exit_status(entries, refusals, errors)
         recorded = dataclasses.asdict(settings) | {"figure_style": args.figure_style,
                                                     "external": [s.option for s in srcs], "cluster": where}
-        doc = document.document(entries, recorded, command_line(args),
-                                time.perf_counter() - t0, status, errors=errors)
-        document.attach_atlas(doc, outdir)
-        if refusals:
-            doc["refused"] = document.finite(refusals)
-        doc["source"] = code
+        doc = outcome.run_document(entries, errors, refusals, recorded, command_line(args), t0, status, code, outdir)
         pages.write_report(doc, staging.root)
         staging.commit()
     print_summary(doc, outdir)

@@ -89,10 +89,8 @@ def command(args) -> int:
 
 def _command(args) -> int:
     import contextlib
-    import dataclasses
 
     import phong
-    from validation.clock import utc_now
     from validation.cluster.client import connect
     from validation.commands.common import interrupted, warnings_to_stderr
     from validation.errors import CliError
@@ -100,7 +98,6 @@ def _command(args) -> int:
     from validation.measure.regions import REGIONS
     from validation.progress import SceneProgress
     from validation.publish import figures
-    from validation.report.document import finite
     from validation.research import outputs, study, variation
     from validation.store import check_writable
     from validation.suite import check_scene
@@ -132,13 +129,9 @@ def _command(args) -> int:
                   f"run the same command again to render the others", file=sys.stderr)
             raise
         rows = study.measures(results, args.region)
-        doc = {"format": study.FORMAT, "scene": variants[0].scene.name, "file": str(args.scene),
-               "created": utc_now(),
-               "command": command_line(args),
-               "vary": [{"key": a.key, "values": list(a.values), "spacing": a.spacing} for a in axes],
-               "settings": {**dataclasses.asdict(settings), "spp": "scene" if args.spp == 0 else args.spp},
-               "renderers": [s.option for s in sources], "region": args.region}
-        doc = outputs.write(out, finite(doc), results, rows, axes)
+        doc = study.document(variants[0].scene.name, args.scene, command_line(args), axes, settings,
+                             [s.option for s in sources], args.region)
+        doc = outputs.write(out, doc, results, rows, axes)
     print(f"{doc['scene']}: {len(results)} variants -> {out / 'index.html'}")
     for line in doc["crossings"]:
         print(f"  {line}")

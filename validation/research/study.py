@@ -35,6 +35,7 @@ from pathlib import Path
 
 import phong
 from validation import __version__ as validation_version
+from validation.clock import utc_now
 from validation.errors import HarnessError
 from validation.ladder import divergence, external
 from validation.ladder.settings import LadderSettings
@@ -44,8 +45,8 @@ from validation.research.variation import Variant
 from validation.store import digest, file_digest, write_json
 from validation.suite import absolute, check_files, file_digests
 
-__all__ = ["StudySettings", "variant_key", "run_variant", "variant_task", "run", "measures", "MEASURES", "DEFAULT_SPP",
-           "FORMAT"]
+__all__ = ["StudySettings", "document", "variant_key", "run_variant", "variant_task", "run", "measures", "MEASURES",
+           "DEFAULT_SPP", "FORMAT"]
 
 FORMAT = 1
 DEFAULT_SPP = 64
@@ -70,6 +71,17 @@ class StudySettings:
         k = scene.render.supersample if "render.supersample" in keys else self.supersample
         return LadderSettings(spp=spp, supersample=k, seed=self.seed, backend=self.backend, cache=self.cache,
                               must_pass="auto", timing_runs=self.timing_runs)
+
+
+def document(scene: str, file, argv: list[str], axes, settings: StudySettings, renderers: list[str],
+             region: str | None) -> dict:
+    """study.json's head (validation.research.outputs adds the variants and crossings): the scene and
+    its file, the command, the axes, the settings (spp 0 as "scene": the scene's own) and the other
+    renderers given, finite for JSON."""
+    return finite({"format": FORMAT, "scene": scene, "file": str(file), "created": utc_now(), "command": list(argv),
+                   "vary": [{"key": a.key, "values": list(a.values), "spacing": a.spacing} for a in axes],
+                   "settings": {**dataclasses.asdict(settings), "spp": "scene" if settings.spp == 0 else settings.spp},
+                   "renderers": list(renderers), "region": region})
 
 
 def _versions() -> dict:
