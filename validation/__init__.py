@@ -1,19 +1,27 @@
 """validation: the harness that checks the native Phong renderer against Mitsuba 3.
 
-One sub-package a job:
+One sub-package a job, in the order pyproject.toml's import-linter contract enforces (each
+imports only those below it; the modules beside them sit at the bottom, but for suite, which sits
+between perf and report):
 
-    validation.mitsuba    the scene in Mitsuba: variant, translation, the BSDF plugins, references
-    validation.measure    image metrics, regions, the agreement z-test, trusted pixels (no Mitsuba)
+    validation.commands   ``phong-validate``: one module per subcommand, argparse and glue
+    validation.cluster    the harness's work on Dask: --workers N, --cluster ADDRESS
+    validation.history    the run history: record, compare, series, change points, the dashboard, backfill
+    validation.research   studies: the ladder across a grid of a scene's parameters
+    validation.perf       the benchmark against Mesa's llvmpipe, sweeps of accuracy against time
+    validation.report     metrics.json, the run's exit status, the HTML pages and their figures
     validation.ladder     the divergence ladder from the truth to native flat shading, effect costs,
                           other renderers' images on it
+    validation.fit        best-fit Phong and Blinn-Phong per BSDF, the materials atlas
     validation.stability  numerical hard cases, their catalogue, scene transforms, the float64 oracle
-    validation.report     metrics.json, the HTML pages and their figures
-    validation.perf       the benchmark against Mesa's llvmpipe, sweeps of accuracy against time
-    validation.research   studies: the ladder across a grid of a scene's parameters
-    validation.commands   ``phong-validate``: one module per subcommand
+    validation.mitsuba    the scene in Mitsuba: variant, translation, the BSDF plugins, references
+    validation.publish    figures (PNG, PDF, SVG) and tables (CSV, LaTeX) in a publication style
+    validation.measure    image metrics, regions, the agreement z-test, trusted pixels (no Mitsuba)
 
-and beside them ``errors`` (HarnessError and its kinds), ``store`` (atomic writes, the cache),
-``progress`` (progress bars) and ``suite`` (loading and checking the scenes of a run).
+and beside them ``suite`` (loading and checking the scenes of a run), ``machine`` (the machine and
+versions timings depend on, the speed probe), ``progress`` (progress bars), ``timings`` (the
+statistics of timing samples), ``clock`` (the UTC time documents record), ``store`` (atomic
+writes, digests, the cache) and ``errors`` (HarnessError and its kinds).
 
     from validation.mitsuba.reference import render_reference    # mean + stderr, cached
     from validation.measure.agreement import agreement_of         # per-pixel z-test, native vs reference

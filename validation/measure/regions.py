@@ -1,7 +1,8 @@
 """Regions of an image, from the native renderer's buffers: where the Phong approximation is
 measured apart (a silhouette, a shadow, a highlight, light at a grazing angle).
 
-:func:`regions` gives disjoint masks in the priority order of :data:`REGIONS`;
+:func:`regions` gives disjoint masks, listed in the order of :data:`REGIONS` (a pixel is assigned
+in another, silhouette first: see :func:`regions`);
 :func:`shadow_region` gives ``shadow``, which overlaps them, and :func:`medium_regions` the parts
 of medium-filled objects where subsurface transport differs most from a Lambertian stand-in (they
 overlap the others too). :data:`REGION_TEXT` says in words what
@@ -18,7 +19,10 @@ from validation.measure.images import check_finite, luminance
 __all__ = ["REGIONS", "REGION_TEXT", "regions", "shadow_region", "medium_regions", "MEDIUM_REGIONS",
            "SHADOW_THRESHOLD", "UNLIT_REL", "HIGHLIGHT_REL", "GRAZING_COS", "SHADOW_BUFFER_MIN", "THIN_MFP"]
 
-#: Region names in priority order: a pixel belongs to the first region whose test it passes.
+#: Region names in the order they are listed (metrics.json, the tables, the pages). A pixel is
+#: assigned in another order, to the first of silhouette, background, unlit, highlight, grazing,
+#: rest whose test it passes (regions()): a silhouette pixel whose centre misses every object is
+#: a silhouette, not background.
 REGIONS = ("background", "silhouette", "unlit", "highlight", "grazing", "rest")
 #: "unlit": shadow fraction above this ...
 SHADOW_THRESHOLD = 0.5

@@ -23,6 +23,15 @@ def test_regions_priority_disjoint_and_covering(region_buffers):
     assert (stack.sum(axis=0) == 1).all()  # disjoint and covering
 
 
+def test_a_silhouette_pixel_whose_centre_misses_is_a_silhouette_not_background(region_buffers):
+    """The order of assignment is not the order of REGIONS (the REGIONS comment): silhouette first."""
+    sil = region_buffers["silhouette"].copy()
+    sil[0, 0] = True                                   # (0, 0): object == -1 at its centre
+    masks = regions.regions({**region_buffers, "silhouette": sil})
+    assert list(masks) == list(regions.REGIONS)
+    assert masks["silhouette"][0, 0] and not masks["background"].any()
+
+
 def test_regions_missing_buffers(region_buffers):
     b = dict(region_buffers)
     for k in ("shadow", "n_dot_s", "object"):
