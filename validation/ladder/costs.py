@@ -20,7 +20,7 @@ untimed first: its kernels compile or load from Dr.Jit's cache). R is at least `
 and large enough for 0.1 s of frames per variant (at most 15). The cost of an effect is
 
     cost = t_with - t_without          (seconds; may come out slightly negative within noise)
-    noise = hypot(MAD(t_with runs), MAD(t_without runs))      (MAD: median absolute deviation)
+    noise = hypot(MAD(t_with runs), MAD(t_without runs))      (MAD: median absolute deviation, unscaled)
 
 Every time is a next frame: a Renderer keeps its shadow maps across frames, so a shadow's cost is
 its build, once per Renderer (``build_s``: the median of ``timings["shadows"]`` over R first
