@@ -373,4 +373,3 @@ def _excursions(points: list[Point], window: int, skip: set) -> dict[int, float]
 
 def latest(points: list[Point]) -> Point | None:
     return next((p for p in reversed(points) if p.value is not None), None)
-
