@@ -1,5 +1,5 @@
-"""The ladder's rules on their own (validation/ladder/divergence.py): which tests must pass, the
-classic model's exposure scale, the signed map."""
+"""The ladder's rules on their own (validation/ladder/divergence.py): which tests must pass (the
+exposure scale and the signed map it measures with are measure.metrics', tested in test_metrics.py)."""
 import dataclasses
 
 import pytest
@@ -53,5 +53,3 @@ def test_a_surface_drawn_twice_needs_no_agreement():
     assert f"{faces} triangles lie on the vertices of another" in req["agreement"][1]
     once = phong.load_scene(ROOT / "scenes" / "hard" / "sliver-triangles.toml")
     assert divergence._coincident_faces(once) == 0
-
-
