@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import inspect
-import json
 import os
 import platform
 import socket
@@ -36,6 +35,7 @@ import numpy as np
 import phong
 import validation
 from phong.backend import types_for
+from validation.store import json_digest
 
 __all__ = ["cpu_name", "environment", "machine_key", "here", "share_cores", "shared_by", "SHARED_BY_ENV", "speed_probe",
            "source_digest", "MACHINE_KEY_FIELDS", "SOURCE_FILES"]
@@ -104,7 +104,7 @@ def machine_key(env: dict | None, backend: str) -> str:
     parts["backend"] = backend
     if env.get("machine", {}).get("shared_by"):         # only then: a lone process's key is as it always was
         parts["machine.shared_by"] = env["machine"]["shared_by"]
-    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+    return json_digest(parts)[:16]
 
 
 #: a package's files that make its results (what :func:`source_digest` reads of a package)

@@ -37,10 +37,11 @@ from typing import Callable
 import numpy as np
 
 from phong.image import atomic_write
+from validation.digests import json_digest  # noqa: F401 - re-exported: the digests' home is validation.digests
 from validation.errors import CliError
 
-__all__ = ["cache_dir", "using_cache", "recording", "note_written", "locked", "digest", "file_digest", "write_with",
-           "write_text", "write_json", "check_writable", "Staging", "Cache", "CacheEntry"]
+__all__ = ["cache_dir", "using_cache", "recording", "note_written", "locked", "digest", "json_digest", "file_digest",
+           "write_with", "write_text", "write_json", "check_writable", "Staging", "Cache", "CacheEntry"]
 
 
 # --------------------------------------------------------------------------- digests

@@ -17,7 +17,6 @@ finds it made. One that cannot be made raises BuildError, the half-made folder r
 from __future__ import annotations
 
 import fcntl
-import hashlib
 import json
 import os
 import shutil
@@ -27,6 +26,7 @@ import sysconfig
 import tomllib
 from pathlib import Path
 
+from validation.digests import json_digest
 from validation.errors import BuildError
 from validation.masking import masked
 
@@ -84,8 +84,7 @@ def environment(worktree: Path, env_dir: Path, mode: str = "shared", log=None) -
     py = f"{sys.version_info.major}.{sys.version_info.minor}"
     own = _own_dependencies() if mode == "shared" else None
     install = [] if own is not None and own["dependencies"] == deps["dependencies"] else deps["dependencies"]
-    key = hashlib.sha256(json.dumps([mode, py, sys.prefix if mode == "shared" else "", install],
-                                    sort_keys=True).encode()).hexdigest()[:16]
+    key = json_digest([mode, py, sys.prefix if mode == "shared" else "", install])[:16]
     env = env_dir / f"{mode}-py{py}-{key}"
     python = env / "bin" / "python"
     env_dir.mkdir(parents=True, exist_ok=True)

@@ -35,7 +35,6 @@ commits done before it recorded and nothing of the one it interrupted.
 """
 from __future__ import annotations
 
-import datetime as _dt
 import json
 import os
 import subprocess
@@ -48,6 +47,7 @@ import sqlalchemy as sa
 from validation.builds.build import Build, checked_out
 from validation.builds.environment import ENV_MODES
 from validation.builds.git import git
+from validation.clock import utc_now
 from validation.errors import BuildError, HistoryError
 from validation.history import schema
 from validation.history.database import HISTORY_ENV, open_history
@@ -157,8 +157,6 @@ def report_of(folder: Path) -> dict:
 
 # --------------------------------------------------------------------------- one commit
 
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def _last_line(text: str) -> str:
@@ -228,7 +226,7 @@ class CommitRun:
         try:
             with h.transaction() as conn:
                 return int(conn.execute(sa.insert(schema.runs).values(
-                    created=_now(), recorded=_now(), commit_sha=sha, branch=self.branch, dirty=False,
+                    created=utc_now(), recorded=utc_now(), commit_sha=sha, branch=self.branch, dirty=False,
                     machine_key=machine_key(env, backend), machine=env["machine"], versions=env["versions"],
                     settings={"backend": backend, "run_options": masked(self.run_options)},
                     command=masked(command), report=None,

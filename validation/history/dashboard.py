@@ -30,7 +30,6 @@ blue darker, red brighter, over a symmetric range rounded up to 1, 2 or 5 x 10^n
 """
 from __future__ import annotations
 
-import datetime as _dt
 import re
 import shutil
 from collections import OrderedDict, defaultdict
@@ -39,9 +38,10 @@ from pathlib import Path
 import numpy as np
 from markupsafe import Markup
 
+from validation.clock import utc_now
 from validation.history.accept import accepted, covers
 from validation.history.changepoints import METHOD, MIN_SIZE, PENALTY_SIGMAS, segment_steps
-from validation.history.record import load_run
+from validation.history.record import load_run, resolve_same_as
 from validation.history.series import (
     FAMILIES,
     Series,
@@ -170,7 +170,7 @@ def build(history, repo: Path | None = None, ref: str | None = None) -> dict:
                                            "drjit_threads": None, "platform": None})
     return finite({
         "schema": SCHEMA, "schema_version": 1,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": utc_now(),
         "history": history.where,
         "method": {"text": METHOD, "penalty_sigmas": PENALTY_SIGMAS, "penalty": "sigmas^2 + 2 ln n",
                    "min_size": MIN_SIZE, "timing_factor": FACTOR, "timing_resolution_s": TIMING_RESOLUTION_S},
@@ -276,11 +276,7 @@ def _scene_images(history, scene: str, doc: dict, previews: _Previews, limit: in
 
 
 def _digest(scene, rid):
-    r = scene.renders.get(rid)
-    seen = set()
-    while r is not None and r.same_as and r.same_as not in seen:
-        seen.add(r.same_as)
-        r = scene.renders.get(r.same_as)
+    r = resolve_same_as(scene.renders, rid)
     return None if r is None else r.image
 
 

@@ -14,23 +14,25 @@ every row in one transaction: a run that fails or is killed part way leaves no r
 """
 from __future__ import annotations
 
-import datetime as _dt
 import json
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
+from typing import Callable, Mapping
 
 import numpy as np
 import sqlalchemy as sa
 
 from phong.image import ImageError, read_exr
+from validation.clock import utc_now
 from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.images import image_digest
 from validation.machine import machine_key
 from validation.masking import masked
 
-__all__ = ["Render", "Rung", "Check", "SceneRun", "Run", "read_report", "record_run", "load_run", "from_document",
-           "read_document", "report_files"]
+__all__ = ["Render", "resolve_same_as", "Rung", "Check", "SceneRun", "Run", "read_report", "record_run", "load_run",
+           "from_document", "read_document", "report_files"]
 
 
 @dataclass
@@ -54,6 +56,21 @@ class Render:
         """The machine key of the process that timed this render's frames (the worker's, in a
         distributed run), or the run's for a render that records none (a run before they did)."""
         return self.meta.get("machine_key") or run_key
+
+
+def resolve_same_as(renders: Mapping, rid: str | None, same_as: Callable = attrgetter("same_as")):
+    """The render whose image ``rid``'s is: ``renders[rid]``, followed along ``same_as`` (the id of the
+    render it is the same image as, a Render's attribute or, with ``same_as=itemgetter("same_as")``,
+    a row's column) to one with an image of its own. None where ``rid`` names no render, the chain
+    leads to one that is not there, or it comes round to a render it passed (a corrupt history)."""
+    r = renders.get(rid) if rid else None
+    seen = set()
+    while r is not None and same_as(r):
+        if same_as(r) in seen:
+            return None
+        seen.add(same_as(r))
+        r = renders.get(same_as(r))
+    return r
 
 
 @dataclass
@@ -237,10 +254,6 @@ def read_report(folder, doc: dict | None = None) -> Run:
 
 # --------------------------------------------------------------------------- the database
 
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-
-
 def _insert(conn, table, **values) -> int:
     return conn.execute(sa.insert(table).values(**values)).inserted_primary_key[0]
 
@@ -281,7 +294,7 @@ def record_run(history, doc: dict, folder) -> int:
         raise HistoryError(f"{history.images.folder}: cannot store the run's images ({e})") from None
     run = from_document(doc, digests, history.where)
     with history.transaction() as conn:
-        run_id = _insert(conn, schema.runs, created=run.created or _now(), recorded=_now(), commit_sha=run.commit,
+        run_id = _insert(conn, schema.runs, created=run.created or utc_now(), recorded=utc_now(), commit_sha=run.commit,
                          branch=run.branch, dirty=run.dirty, machine_key=run.machine_key, machine=run.machine,
                          versions=run.versions, settings=run.settings, command=run.command,
                          report=str(folder), exit_status=run.exit_status, seconds=run.seconds)

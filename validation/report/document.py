@@ -8,7 +8,6 @@ A change that renames or removes a key bumps SCHEMA_VERSION; added keys do not.
 """
 from __future__ import annotations
 
-import datetime as _dt
 import itertools
 import json
 import math
@@ -17,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from validation.clock import utc_now
 from validation.ladder import divergence
 from validation.machine import environment, machine_key
 from validation.measure import agreement, metrics
@@ -95,7 +95,7 @@ def _measure_extra(ladder, r) -> tuple[float | None, dict]:
     """(scale, comparison against the truth) of a native render outside the ladder (classic: scaled)."""
     truth = ladder.renders["truth"]
     fg = np.asarray(ladder.buffers["object"]) >= 0
-    scale = divergence.fit_scale(r.image, truth.image, fg) if r.meta.get("model") in UNITLESS else None
+    scale = metrics.fit_scale(r.image, truth.image, fg) if r.meta.get("model") in UNITLESS else None
     summary, _, _ = divergence.measure(r, truth, ladder.buffers, {}, 1.0, scale or 1.0)
     return scale, finite(summary)
 
@@ -192,7 +192,7 @@ def document(entries: list[dict], settings: dict, argv: list[str], seconds: floa
     env = environment()
     machine = dict(env["machine"], key=machine_key(env, settings.get("backend", "llvm")), timed_on=timed_on(entries))
     doc = {"schema": SCHEMA, "schema_version": SCHEMA_VERSION,
-           "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+           "created": utc_now(),
            "command": list(argv), "settings": settings, "versions": env["versions"],
            "machine": machine, "summary": _summary(entries, seconds, exit_status, errors or []),
            "scenes": entries}
