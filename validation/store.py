@@ -4,6 +4,9 @@ Atomic files: :func:`write_text`, :func:`write_json` and :func:`write_with` writ
 name in the target's folder and rename it over the target (``phong.image.atomic_write``, the one
 implementation), so a reader never sees half a file and a failed write leaves the old one.
 
+JSON: :func:`write_json` is the one writer of the harness's JSON files, and :func:`finite` the
+one conversion of NaN and Inf to null: no file holds a NaN, nor the string "NaN" for a number.
+
 Atomic folders: :class:`Staging` is a temporary folder beside OUTDIR whose files move into OUTDIR
 only on ``commit()``; a failed run leaves OUTDIR as it was. A staging folder left behind by a
 process that was killed (its name carries the process id) is removed by the next one.
@@ -25,6 +28,7 @@ import contextvars
 import fcntl
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
@@ -40,7 +44,7 @@ from phong.image import atomic_write
 from validation.errors import CliError
 
 __all__ = ["cache_dir", "using_cache", "recording", "note_written", "locked", "digest", "file_digest", "write_with",
-           "write_text", "write_json", "check_writable", "Staging", "Cache", "CacheEntry"]
+           "write_text", "finite", "write_json", "check_writable", "Staging", "Cache", "CacheEntry"]
 
 
 # --------------------------------------------------------------------------- digests
@@ -102,8 +106,28 @@ def write_text(path, text: str, *, fsync: bool = False) -> Path:
     return write_with(path, write, fsync=fsync)
 
 
+def finite(x):
+    """``x`` with every NaN / Inf float replaced by None, numpy scalars made Python, dict keys
+    strings and paths strings: a document :func:`write_json` takes (JSON has no NaN)."""
+    if isinstance(x, dict):
+        return {str(k): finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite(v) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
 def write_json(path, data, *, indent: int | None = 1) -> Path:
-    """JSON without NaN / Inf (``allow_nan=False``: a NaN is a bug upstream, not a number to write)."""
+    """The harness's one JSON writer: ``allow_nan=False``, so a NaN or Inf left in ``data`` is a
+    ValueError (a bug upstream), never a NaN (or the string "NaN") in a file; a document whose
+    numbers may not be finite goes through :func:`finite` first, which writes them as null."""
     return write_text(path, json.dumps(data, indent=indent, allow_nan=False))
 
 

@@ -2,7 +2,8 @@
 
 A folder stands for its ``*.toml`` files (not its sub-folders); each file is taken once. Every
 scene is checked in full first (its TOML, its mesh files, its Mitsuba translation, a report folder
-name of its own), so that bad input gets exit status 2 before any work is done.
+of its own: :func:`report_folders`, validation.names.folder_name of its name), so that bad input
+gets exit status 2 before any work is done.
 
 For a cluster worker, whose working directory is another: :func:`absolute` gives a scene whose file
 and mesh files are named by absolute paths, :func:`file_digests` their bytes' SHA-256, and
@@ -21,10 +22,11 @@ from phong.cli import scene_files
 from phong.scene import Scene, SceneError
 from validation.errors import ClusterError, MitsubaSceneError
 from validation.mitsuba import scene as mitsuba_scene
-from validation.report.document import slug
+from validation.names import folder_name
 from validation.store import file_digest
 
-__all__ = ["SuiteScene", "collect", "load_all", "check_scene", "absolute", "file_digests", "check_files"]
+__all__ = ["SuiteScene", "collect", "report_folders", "load_all", "check_scene", "absolute", "file_digests",
+           "check_files"]
 
 
 @dataclass(frozen=True)
@@ -59,19 +61,28 @@ def check_scene(scene: Scene, f, spp: int | None) -> None:
                                              f"got {scene.reference.spp}")
 
 
+def report_folders(scenes) -> list[str]:
+    """The folder of each ``(file, scene)`` (validation.names.folder_name of its name), or
+    SceneError naming the file and ``name`` where two scenes would share one."""
+    out, owner = [], {}
+    for f, scene in scenes:
+        folder = folder_name(scene.name)
+        if folder in owner:
+            raise SceneError(f, "name", f"{scene.name!r} gives the report folder {folder!r}, as {owner[folder]} "
+                                        f"does; give the scenes distinct names")
+        owner[folder] = f
+        out.append(folder)
+    return out
+
+
 def load_all(files: list[Path], spp: int | None) -> list[SuiteScene]:
     """Every scene loaded and checked (module docstring); SceneError names the file and the key."""
-    out, names = [], {}
+    loaded = []
     for f in files:
         scene = phong.load_scene(f)
         check_scene(scene, f, spp)
-        s = slug(scene.name)
-        if s in names:
-            raise SceneError(f, "name", f"{scene.name!r} gives the report folder {s!r}, as {names[s]} does; "
-                                        f"give the scenes distinct names")
-        names[s] = f
-        out.append(SuiteScene(f, scene, s))
-    return out
+        loaded.append((f, scene))
+    return [SuiteScene(f, scene, folder) for (f, scene), folder in zip(loaded, report_folders(loaded), strict=True)]
 
 
 # --------------------------------------------------------------------------- on another machine

@@ -133,7 +133,7 @@ def _command(args) -> int:
     from validation.report import document, pages
     from validation.report.console import print_summary
     from validation.report.scene import scene_report
-    from validation.store import Staging, check_writable
+    from validation.store import Staging, check_writable, finite
     from validation.suite import collect, load_all
     outdir = Path(args.output)
     check_writable(outdir, folder=True)
@@ -170,7 +170,7 @@ def _command(args) -> int:
                                 time.perf_counter() - t0, status, errors=errors)
         document.attach_atlas(doc, outdir)
         if refusals:
-            doc["refused"] = document.finite(refusals)
+            doc["refused"] = finite(refusals)
         doc["source"] = code
         pages.write_report(doc, staging.root)
         staging.commit()

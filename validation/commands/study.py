@@ -100,9 +100,8 @@ def _command(args) -> int:
     from validation.measure.regions import REGIONS
     from validation.progress import SceneProgress
     from validation.publish import figures
-    from validation.report.document import finite
     from validation.research import outputs, study, variation
-    from validation.store import check_writable
+    from validation.store import check_writable, finite
     from validation.suite import check_scene
     out = Path(args.output)
     check_writable(out, folder=True)

@@ -1,8 +1,10 @@
 """``phong-validate sweep SCENE_OR_DIR... [-o OUTDIR] [--quick] [--runs N] [--no-cache]
 [--figure-style screen|paper] [--workers N | --cluster ADDRESS] [--cache DIR]``: what accuracy costs
 in time (validation/perf/sweep.py), a page per scene in OUTDIR/<scene>/ (its plot as PNG, PDF and
-SVG, its table as CSV and LaTeX). With ``--workers`` / ``--cluster`` every point of every scene is
-a task on Dask (validation.cluster); the pages say which machines timed them."""
+SVG, its table as CSV and LaTeX; <scene> is the scene's report folder as ``run`` names it,
+validation.names.folder_name, and two scenes that would share one are refused with exit status 2).
+With ``--workers`` / ``--cluster`` every point of every scene is a task on Dask (validation.cluster);
+the pages say which machines timed them."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -30,39 +32,41 @@ def command(args) -> int:
 
 def _command(args) -> int:
     import phong
-    from phong.cli import scene_files
     from validation.cluster.client import connect
     from validation.commands.common import warnings_to_stderr
     from validation.perf import sweep, sweep_page
     from validation.progress import rich_progress
     from validation.publish import figures
-    scenes = [phong.load_scene(f) for f in scene_files(args.scenes)]
+    from validation.suite import collect, report_folders
+    files = collect(args.scenes)                  # each file once, as run takes them
+    scenes = [phong.load_scene(f) for f in files]
     for s in scenes:
         phong.geometry.scene_geometry(s)          # a bad mesh fails here, before anything is written
+    folders = report_folders(zip(files, scenes, strict=True))   # run's folders: its report shows the sweep
     out = Path(args.output)
     with warnings_to_stderr(), figures.style(args.figure_style):
         pool = connect(args.workers, args.cluster, args.cache, args.figure_style)
         if pool is not None:
             with pool:
                 results = sweep.sweeps_on(pool, scenes, quick=args.quick, runs=args.runs, cache=not args.no_cache)
-            for s, res in zip(scenes, results, strict=True):
-                _write(sweep_page, s, res, out)
+            for s, res, folder in zip(scenes, results, folders, strict=True):
+                _write(sweep_page, s, res, out / folder)
             return 0
         with rich_progress(transient=True) as bar:
-            for s in scenes:
+            for s, folder in zip(scenes, folders, strict=True):
                 task = bar.add_task(s.name, total=1)
 
                 def step(done, total, what, task=task, name=s.name):
                     bar.update(task, total=total, completed=done, description=f"{name}: {what}")
 
                 res = sweep.sweep(s, quick=args.quick, runs=args.runs, progress=step, cache=not args.no_cache)
-                _write(sweep_page, s, res, out)
+                _write(sweep_page, s, res, out / folder)
     return 0
 
 
-def _write(sweep_page, scene, res: dict, out: Path) -> None:
-    """A scene's sweep page, and its answers on stdout."""
-    paths = sweep_page.write(res, out / scene.name)
+def _write(sweep_page, scene, res: dict, folder: Path) -> None:
+    """A scene's sweep page into ``folder``, and its answers on stdout."""
+    paths = sweep_page.write(res, folder)
     cached = " (cached timings)" if res.get("cached") else ""
     print(f"{scene.name}: {len(res['native'])} native settings, {len(res['mitsuba'])} Mitsuba spp "
           f"-> {paths['html']}{cached}")

@@ -39,7 +39,7 @@ from validation.measure import metrics
 from validation.mitsuba.reference import render_reference
 from validation.publish import tables
 from validation.publish.tables import Column, Table
-from validation.store import write_json
+from validation.store import finite, write_json
 
 __all__ = ["FAMILIES", "ROUGHNESS", "GOOD", "AtlasSettings", "material", "sphere_scene", "atlas", "good_at",
            "ranges"]
@@ -211,7 +211,7 @@ def write(root, result: dict, images: dict, argv: list[str]) -> dict:
                metric_text=fit_document.METRIC_TEXT[result["settings"]["metric"]])
     if (root.parent / "metrics.json").is_file() or (root.parent / "index.html").is_file():
         doc["back"] = "../index.html"
-    doc = fit_document.finite(doc)
+    doc = finite(doc)
     write_json(root / "atlas.json", doc)
     page.write_atlas_page(root, doc)
     return doc

@@ -16,18 +16,18 @@ and "fitted" are the Phong lobe's, both errors in the same metric on the same di
 from __future__ import annotations
 
 import datetime as _dt
-import math
-import re
 
 from phong.materials import material_digest
 from validation.fit import fit as fitting
 from validation.fit import page
 from validation.fit.fit import FITTED_BSDFS
 from validation.machine import environment
+from validation.names import folder_name
 from validation.publish import tables
 from validation.publish.tables import Column, Table
+from validation.store import finite
 
-__all__ = ["foreign_materials", "fit_all", "document", "write_outputs", "finite", "SCHEMA", "LOBES", "METRIC_TEXT"]
+__all__ = ["foreign_materials", "fit_all", "document", "write_outputs", "SCHEMA", "LOBES", "METRIC_TEXT"]
 
 SCHEMA = "phong-validation/fit"
 LOBES = ("phong", "blinn-phong")
@@ -66,27 +66,13 @@ def fit_all(pairs, metric: str, samples: int, seed: int, cache: bool, progress=N
     return out
 
 
-def _slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")[:60] or "material"
-
-
-def finite(x):
-    if isinstance(x, dict):
-        return {k: finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [finite(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
 def document(pairs, fits: dict, metric: str, samples: int, seed: int, argv: list[str], table: str) -> dict:
     """The fit.json document (module docstring)."""
     entries, names = [], {}
     for item, m in pairs:
         d = material_digest(m)
         f = fits[d]
-        stem = names.setdefault(d, f"{_slug(m.name)}-{d[:8]}")
+        stem = names.setdefault(d, f"{folder_name(m.name, 'material')}-{d[:8]}")
         p, bl = f["phong"], f["blinn-phong"]
         entries.append({"scene": item.scene.name, "file": str(item.file), "material": m.name, "bsdf": m.bsdf,
                         "digest": d, "metric": metric, "mapped": p.mapped.as_dict(), "fitted": p.fitted.as_dict(),

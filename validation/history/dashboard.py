@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import re
 import shutil
 from collections import OrderedDict, defaultdict
 from pathlib import Path
@@ -55,10 +54,10 @@ from validation.history.series import (
 )
 from validation.history.settings import FACTOR, TIMING_RESOLUTION_S
 from validation.measure.images import luminance
+from validation.names import folder_name
 from validation.report import figures
-from validation.report.document import finite
 from validation.report.pages import environment
-from validation.store import Staging, write_json, write_text
+from validation.store import Staging, finite, write_json, write_text
 
 __all__ = ["build", "write_site", "plotly_js", "SCHEMA", "IMAGES"]
 
@@ -77,10 +76,6 @@ def plotly_js() -> Path:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: the plotly package holds no plotly.min.js")
     return path
-
-
-def slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or "scene"
 
 
 def _thresholds(measure: str) -> dict:
@@ -178,7 +173,7 @@ def build(history, repo: Path | None = None, ref: str | None = None) -> dict:
         "runs": {str(r.id): r.as_dict() for r in runs},
         "groups": groups, "machines": machines,
         "branches": sorted({r.branch or "" for r in runs}),
-        "scenes": [{"name": n, "page": f"scenes/{slug(n)}.html"} for n in sorted({s["scene"] for s in series})],
+        "scenes": [{"name": n, "page": f"scenes/{folder_name(n)}.html"} for n in sorted({s["scene"] for s in series})],
         "families": list(FAMILIES),
         "series": series, "change_points": changes,
         "accepted": [a.as_dict() for a in acceptances],
@@ -307,7 +302,7 @@ def _ms3(x) -> str:
 def _env():
     env = environment()
     env.loader.searchpath.insert(0, str(TEMPLATES))
-    env.filters.update(sparkline=_sparkline, short=lambda c: (c or "–")[:10], slug=slug, ms3=_ms3)
+    env.filters.update(sparkline=_sparkline, short=lambda c: (c or "–")[:10], slug=folder_name, ms3=_ms3)
     return env
 
 

@@ -27,6 +27,7 @@ from validation.errors import HistoryError
 from validation.history import schema
 from validation.history.images import image_digest
 from validation.machine import machine_key
+from validation.names import is_folder_name
 
 __all__ = ["Render", "Rung", "Check", "SceneRun", "Run", "read_report", "record_run", "load_run", "from_document",
            "read_document", "report_files"]
@@ -182,16 +183,28 @@ def from_document(doc: dict, digests: dict, where: str, images=None) -> Run:
 
 # --------------------------------------------------------------------------- a report folder
 
+def _component(where: Path, key: str, value) -> str:
+    """``value`` when it is one plain path component (validation.names.is_folder_name), else
+    HistoryError naming the file and the key: a report folder's names are never followed out of it."""
+    if not is_folder_name(value):
+        raise HistoryError(f"{where}: {key}: {value!r} is not a file or folder name this harness writes (one "
+                           f"path component of letters, digits, '.', '_' and '-'); not following it")
+    return value
+
+
 def report_files(doc: dict, folder: Path) -> dict:
-    """{(scene, render, "image" | "stderr"): EXR path} of every render with an image of its own."""
-    out = {}
-    for s in doc["scenes"]:
+    """{(scene, render, "image" | "stderr"): EXR path} of every render with an image of its own,
+    every one inside ``folder`` (HistoryError naming the key of a name that would leave it)."""
+    where, out = Path(folder) / "metrics.json", {}
+    for i, s in enumerate(doc["scenes"]):
+        scene = Path(folder) / _component(where, f"scenes[{i}].slug", s["slug"])
         for rid, f in s["files"]["renders"].items():
             if f.get("same_as"):
                 continue
-            out[(s["name"], rid, "image")] = folder / s["slug"] / f["exr"]
+            key = f"scenes[{i}].files.renders[{rid!r}]"
+            out[(s["name"], rid, "image")] = scene / _component(where, f"{key}.exr", f["exr"])
             if f.get("stderr_exr"):
-                out[(s["name"], rid, "stderr")] = folder / s["slug"] / f["stderr_exr"]
+                out[(s["name"], rid, "stderr")] = scene / _component(where, f"{key}.stderr_exr", f["stderr_exr"])
     return out
 
 

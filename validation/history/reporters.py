@@ -18,7 +18,7 @@ from rich.console import Console
 from rich.table import Table
 
 from validation.history.compare import Comparison, Finding
-from validation.report.document import finite
+from validation.store import finite
 
 __all__ = ["as_json", "as_markdown", "as_junit", "print_comparison", "SCHEMA"]
 

@@ -3,7 +3,9 @@ ladder's native rungs are.
 
     phong-validate run SCENE --image LABEL=PATH.exr --renderer LABEL=module:function
 
-Sources (both may be repeated; LABEL: a letter or digit, then letters, digits, '.', '_' or '-'):
+Sources (both may be repeated; LABEL: a letter or digit, then letters, digits, '.', '_' or '-', not
+ending with '.' or '-': it names the render's files, ``external_<label>.exr``, so it is a plain name
+of validation.names, and a label that is not one is refused, exit status 2):
 
 - ``--image LABEL=PATH``: an OpenEXR file of the scene's resolution holding linear radiance
   (W m^-2 sr^-1, the box-filtered pixel average Mitsuba's ``hdrfilm`` records) in channels R, G, B
@@ -47,6 +49,7 @@ from validation.errors import CliError, HarnessError
 from validation.ladder import divergence
 from validation.ladder.divergence import Render, Rung
 from validation.measure.agreement import z_map
+from validation.names import is_folder_name
 
 __all__ = ["Source", "ExternalRung", "ExternalError", "parse_image", "parse_renderer", "check_sources",
            "image_path", "load_image", "check_array", "call_renderer", "measure", "resolve", "LABEL", "SCENE_FIELD"]
@@ -83,9 +86,9 @@ def _split(text: str, kind: str) -> tuple[str, str]:
     what = "PATH.exr" if kind == "image" else "module:function"
     if not sep or not spec:
         raise CliError(f"--{kind} {text}: expected LABEL={what}")
-    if not LABEL.fullmatch(label):
+    if not (LABEL.fullmatch(label) and is_folder_name(label)):     # it names the render's files
         raise CliError(f"--{kind} {text}: the label {label!r} must be 1-40 letters, digits, '.', '_' or '-', "
-                       f"starting with a letter or digit")
+                       f"starting with a letter or digit, not ending with '.' or '-'")
     return label, spec
 
 

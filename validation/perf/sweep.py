@@ -22,8 +22,9 @@ the set of points no other point beats in both time and relative MSE. The answer
 cheapest setting that reaches each error target, and what Mitsuba needs to match the error of
 native Phong shading at equal time.
 
-Outputs, per scene: ``OUTDIR/<scene>/sweep.json`` (every point), ``sweep.png`` (the front, log-log)
-and ``sweep.html`` (the plot, the answers and the table; validation/perf/sweep_page.py). Measured
+Outputs, per scene: ``OUTDIR/<scene>/sweep.json`` (every point, NaN as null), ``sweep.png`` (the
+front, log-log) and ``sweep.html`` (the plot, the answers and the table; validation/perf/sweep_page.py);
+``<scene>`` is the scene's report folder (validation.names.folder_name of its name). Measured
 sweeps are kept in the ``sweeps`` cache of validation.store, keyed by the scene's content (its mesh
 files' bytes included), the grid, the machine and the versions, so a later run reuses the timings
 (the page says when they were measured).

@@ -1,6 +1,6 @@
 """The sweep's outputs: the Pareto plot (matplotlib), the page (Jinja2) and the JSON, per scene.
 
-    OUTDIR/<scene>/sweep.json   every point: setting, seconds, compile seconds, errors
+    OUTDIR/<scene>/sweep.json   every point: setting, seconds, compile seconds, errors (NaN as null)
     OUTDIR/<scene>/sweep.png    relative MSE against time, log-log, one marker per setting (and
                                 sweep.pdf, sweep.svg for print: validation.publish.figures.save)
     OUTDIR/<scene>/sweep.csv    every point as a table (and sweep.tex, booktabs LaTeX:
@@ -9,15 +9,12 @@
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
-
-import numpy as np
 
 from validation.publish import figures, tables
 from validation.publish.tables import Column, Table
 from validation.report import pages
-from validation.store import write_text
+from validation.store import finite, write_json, write_text
 
 COLOURS = {"flat": "#d95f02", "gouraud": "#7570b3", "phong": "#1b9e77", "mitsuba": "#444444"}
 MARKERS = {1: "o", 2: "s", 4: "D"}
@@ -82,15 +79,10 @@ def write(res: dict, folder: Path) -> dict[str, Path]:
     ``folder``; returns their paths."""
     folder.mkdir(parents=True, exist_ok=True)
     paths = {"json": folder / "sweep.json", "png": folder / "sweep.png", "html": folder / "sweep.html"}
-    write_text(paths["json"], json.dumps(res, indent=1, default=_plain))
+    write_json(paths["json"], finite(res))
     for fmt, p in plot(res, paths["png"]).items():
         paths[fmt] = p
     paths.update(tables.write(table(res), folder / "sweep"))
     write_text(paths["html"], pages.environment().get_template("sweep.html").render(res=res, png=paths["png"].name))
     return paths
 
-
-def _plain(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    raise TypeError(type(x))

@@ -11,8 +11,6 @@ from __future__ import annotations
 import datetime as _dt
 import itertools
 import json
-import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -21,37 +19,14 @@ from validation.ladder import divergence
 from validation.machine import environment, machine_key
 from validation.measure import agreement, metrics
 from validation.measure.regions import REGION_TEXT
-from validation.store import file_digest
+from validation.store import file_digest, finite
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION", "scene_entry", "document", "slug", "finite", "schema", "attach_sweep",
+__all__ = ["SCHEMA", "SCHEMA_VERSION", "scene_entry", "document", "schema", "attach_sweep",
            "attach_atlas", "timed_on", "UNITLESS"]
 
 SCHEMA = "phong-validation/metrics"
 SCHEMA_VERSION = 1
 SCHEMA_FILE = Path(__file__).parent / "metrics.schema.json"
-
-
-def slug(name: str) -> str:
-    """A folder name for a scene: letters, digits, '-', '_' and '.' kept, others '-'."""
-    s = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.") or "scene"
-    return s[:80]
-
-
-def finite(x):
-    """``x`` with every NaN / Inf float replaced by None, numpy scalars made Python (for JSON)."""
-    if isinstance(x, dict):
-        return {str(k): finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [finite(v) for v in x]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 def schema() -> dict:

@@ -20,7 +20,8 @@ import numpy as np
 from phong.image import write_exr
 from validation.ladder.divergence import fit_scale
 from validation.report import figures
-from validation.report.document import UNITLESS, finite
+from validation.report.document import UNITLESS
+from validation.store import finite
 
 __all__ = ["write_scene_files"]
 

@@ -39,9 +39,8 @@ from validation.errors import HarnessError
 from validation.ladder import divergence, external
 from validation.ladder.settings import LadderSettings
 from validation.progress import NoProgress
-from validation.report.document import finite
 from validation.research.variation import Variant
-from validation.store import digest, file_digest, write_json
+from validation.store import digest, file_digest, finite, write_json
 from validation.suite import absolute, check_files, file_digests
 
 __all__ = ["StudySettings", "variant_key", "run_variant", "variant_task", "run", "measures", "MEASURES", "DEFAULT_SPP",

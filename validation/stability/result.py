@@ -1,14 +1,16 @@
 """One row of a stability table, and a scene's table with its verdict.
 
 A row (:class:`Finding`) states what was checked, the worst value seen, the limit it is held
-to and whether it passed (None: an informational row). A table passes when no row failed.
+to and whether it passed (None: an informational row); a worst value that is NaN or Inf is
+written as null. A table passes when no row failed.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-__all__ = ["Finding", "json_number", "result"]
+from validation.store import finite
+
+__all__ = ["Finding", "result"]
 
 
 @dataclass
@@ -23,21 +25,16 @@ class Finding:
 
     def as_dict(self) -> dict:
         d = {"name": self.name, "what": self.what, "passed": None if self.passed is None else bool(self.passed),
-             "worst": json_number(self.worst), "limit": json_number(self.limit)}
+             "worst": _number(self.worst), "limit": _number(self.limit)}
         if self.note:
             d["note"] = self.note
         return d
 
 
-def json_number(x):
-    if x is None:
-        return None
-    x = float(x)
-    if math.isnan(x):
-        return "NaN"
-    if math.isinf(x):
-        return "Inf" if x > 0 else "-Inf"
-    return x
+def _number(x):
+    """A worst value or a limit for JSON: a float, or None when there is none or it is NaN / Inf
+    (validation.store.finite: null, never the string "NaN")."""
+    return None if x is None else finite(float(x))
 
 
 def result(name: str, checks: list[Finding], seconds: float) -> dict:

@@ -14,6 +14,7 @@ import pytest
 
 import phong
 from tests.builders import TEST_SCENES as SCENES
+from validation import names, store
 from validation.commands import main as phong_validate
 from validation.ladder import divergence
 from validation.report import document as report
@@ -280,7 +281,7 @@ def test_a_failed_run_leaves_the_report_as_it_was(tmp_path, capsys, monkeypatch)
 
 
 def test_report_helpers():
-    assert report.slug("sphere point/../x") == "sphere-point-..-x"
-    assert report.slug("") == "scene"
-    assert report.finite({"a": float("nan"), "b": [np.float32(1.5), np.int64(2), float("inf")], "c": True}) == {
+    assert names.slug("sphere point/../x") == "sphere-point-..-x"
+    assert names.slug("") == "scene"
+    assert store.finite({"a": float("nan"), "b": [np.float32(1.5), np.int64(2), float("inf")], "c": True}) == {
         "a": None, "b": [1.5, 2, None], "c": True}
