@@ -1,14 +1,17 @@
 """Hostile names end to end: scenes and materials named ``../../x``, ``/abs``, ``a/b``, ``..``, with a
 NUL, 300 characters long, and ``a b`` / ``a/b`` / ``a-b`` (equal after the slug), through `run`
-(with --history), `dashboard`, `sweep`, `study`, `fit`, `atlas` and `compare` of a foreign
-metrics.json. Nothing is written outside the output folder (every command runs in an empty working
+(with --history), `dashboard`, `sweep`, `study`, `fit`, `atlas`, `history` (a commit's run in a
+worktree of a copy of this checkout) and `compare` of a foreign metrics.json. Nothing is written outside the output folder (every command runs in an empty working
 directory inside the test's tree, and the whole tree is compared before and after), every scene has
 a folder of its own, and a name that cannot be used is refused with exit status 2 and one line
 naming the file and the key.
 """
 import hashlib
 import json
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -186,3 +189,46 @@ def test_compare_refuses_a_foreign_report_whose_names_leave_it(root, ran, tmp_pa
     status, _, err = _call(["compare", out, foreign], root, capsys)
     assert status == 2 and len(err.strip().splitlines()) == 1
     assert f"{foreign / 'metrics.json'}: {where}: {value!r} is not a file or folder name" in err
+
+
+def test_history_records_a_commit_s_hostile_scenes_in_its_own_tree(root, tmp_path_factory):
+    """`history BASE..NEXT` on a copy of this checkout: NEXT's own run of three hostile scenes (a child
+    process in a worktree), recorded; nothing lands in the tree but the history, its images, the
+    environments and the logs."""
+    from tests.builders import ROOT
+    from tests.validation.history.test_backfill import _commit, _git
+    from validation.history.database import open_history
+    from validation.history.record import load_run
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("needs git and this checkout's repository")
+    repo = tmp_path_factory.mktemp("hostile-repo") / "repo"
+    files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard", "-z"], check=True,
+                           capture_output=True, text=True).stdout.split("\0")
+    for f in filter(None, files):
+        if (ROOT / f).is_file():
+            (repo / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, repo / f)
+    _git(repo, "init", "-q", "-b", "main")
+    _git(repo, "add", "-A")
+    base = _commit(repo, "base: this checkout")
+    with open(repo / "README.md", "a") as f:
+        f.write("\nA line of the hostile-names test.\n")
+    head = _commit(repo, "next: a README line")
+    names = ["../../x", "a b", "a-b"]
+    scenes = [str(root / "scenes" / f"s{HOSTILE.index(n)}.toml") for n in names]
+    w = root / "hist"
+    before = _tree(root)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["PHONG_CACHE"] = str(tmp_path_factory.mktemp("hostile-history-cache"))
+    p = subprocess.run([sys.executable, "-m", "validation", "history", f"{base}..{head}", "--repo", str(repo),
+                        "--history", str(w / "h.sqlite"), "--env-dir", str(w / "envs"), "--logs", str(w / "logs"),
+                        "--branch", "main", *scenes, "--must-pass", "none", *SMALL],
+                       cwd=root / "cwd", env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert f"[1/1] {head[:12]} recorded run 1" in p.stdout, p.stdout
+    assert _written(root, before, "hist/h.sqlite", "hist/h.images", "hist/envs", "hist/logs") == set()
+    history = open_history(str(w / "h.sqlite"))
+    try:
+        assert sorted(load_run(history, 1).scenes) == sorted(names)
+    finally:
+        history.close()
