@@ -9,15 +9,16 @@ a file or folder name.
 the first 8 hex digits of the SHA-256 of the name itself: a single path component that cannot
 climb out of its folder, the same on every run, and distinct for names that the slug alone would
 make equal (``a b`` and ``a/b``). :func:`is_folder_name` tells whether a name read back (a
-``slug`` in a foreign metrics.json) is one this rule could have made, so that a reader refuses
-anything else rather than following it.
+``slug`` in a foreign metrics.json) is one this rule could have made, and :func:`is_relative_path`
+whether a path another process sent (a cluster worker's files) is made of such names only, so that
+a reader refuses anything else rather than following it.
 """
 from __future__ import annotations
 
 import hashlib
 import re
 
-__all__ = ["LONGEST", "slug", "folder_name", "is_folder_name"]
+__all__ = ["LONGEST", "slug", "folder_name", "is_folder_name", "is_relative_path"]
 
 #: the longest folder name made: far below the 255 bytes of a file name, with room for a suffix
 #: (``_residuals.png``) and for the staging folder's prefix and pid (validation.store.Staging)
@@ -48,3 +49,9 @@ def is_folder_name(text) -> bool:
     """Whether ``text`` is a string that :func:`folder_name` maps to itself: one plain path
     component (never empty, ``.``, ``..``, absolute, or holding a '/')."""
     return isinstance(text, str) and folder_name(text) == text
+
+
+def is_relative_path(text) -> bool:
+    """Whether ``text`` is a '/'-separated path whose every part :func:`is_folder_name` accepts:
+    one that, joined to a folder, stays inside it."""
+    return isinstance(text, str) and all(is_folder_name(part) for part in text.split("/"))

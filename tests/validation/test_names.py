@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from tests.builders import SUITE
-from validation.names import LONGEST, folder_name, is_folder_name, slug
+from validation.names import LONGEST, folder_name, is_folder_name, is_relative_path, slug
 
 HOSTILE = ["../../x", "/abs", "a/b", "..", ".", "", "nul\0name", "n" * 300, "a b", "a-b", "-a-", ".hidden",
            "a\\b", "a\nb", "é", "\udce9"]
@@ -60,3 +60,10 @@ def test_the_empty_name_and_the_fallback():
                                       ("n" * 81, False), (None, False), (3, False), (["a"], False)])
 def test_is_folder_name(text, ok):
     assert is_folder_name(text) is ok
+
+
+@pytest.mark.parametrize("text, ok", [("metrics.json", True), ("x-9cdf6a50/truth.exr", True), ("a/b/c.png", True),
+                                      ("../x", False), ("a/../b", False), ("/abs/x", False), ("a//b", False),
+                                      ("a/", False), ("", False), ("a b/c", False), (None, False)])
+def test_is_relative_path(text, ok):
+    assert is_relative_path(text) is ok

@@ -30,6 +30,7 @@ from validation.history.backfill import Backfill, CommitRun, Outcome, line
 from validation.history.database import open_history
 from validation.history.record import from_document, read_document, record_run
 from validation.machine import environment
+from validation.names import is_relative_path
 
 __all__ = ["backfill_on", "run_commit"]
 
@@ -50,6 +51,10 @@ def _record(work: CommitRun, o: Outcome) -> Outcome:
     if o.status == "failed":
         run = work.record_failure(o.commit, o.message, o.exit_status or -1, o.seconds, o.command or [], o.env)
         return dataclasses.replace(o, run=run, files=None)
+    outside = [rel for rel in (o.files or {}) if not is_relative_path(rel)]
+    if outside:                        # a worker's file names are never followed out of the folder
+        why = f"its report names a file that is not in its folder: {outside[0]!r}"
+        return _record(work, dataclasses.replace(o, status="failed", message=why, exit_status=-1))
     with tempfile.TemporaryDirectory(prefix=f"phong-history-{o.commit[:12]}-") as tmp:
         folder = Path(tmp)
         for rel, data in (o.files or {}).items():

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from validation.cluster import tasks
+from validation.names import is_relative_path
 from validation.suite import SuiteScene, absolute, file_digests
 
 __all__ = ["run_scenes"]
@@ -37,6 +38,12 @@ def run_scenes(pool, scenes, settings, sources, checked, root: Path) -> tuple[li
                                "error": out.error, "machine": out.worker or None}
             continue
         folder = Path(root) / item.slug
+        outside = [rel for rel in out.value["files"] if not is_relative_path(rel)]
+        if outside:                    # a worker's file names are never followed out of the scene's folder
+            errors[out.tag] = {"name": item.scene.name, "slug": item.slug, "file": str(item.file),
+                               "error": f"the worker sent a file that is not in the scene's folder: {outside[0]!r}",
+                               "machine": out.worker or None}
+            continue
         for rel, data in out.value["files"].items():
             path = folder / rel
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,10 +1,10 @@
 """Hostile names end to end: scenes and materials named ``../../x``, ``/abs``, ``a/b``, ``..``, with a
 NUL, 300 characters long, and ``a b`` / ``a/b`` / ``a-b`` (equal after the slug), through `run`
 (with --history), `dashboard`, `sweep`, `study`, `fit`, `atlas`, `history` (a commit's run in a
-worktree of a copy of this checkout) and `compare` of a foreign metrics.json. Nothing is written outside the output folder (every command runs in an empty working
-directory inside the test's tree, and the whole tree is compared before and after), every scene has
-a folder of its own, and a name that cannot be used is refused with exit status 2 and one line
-naming the file and the key.
+worktree of a copy of this checkout) and `compare` of a foreign metrics.json. Nothing is written
+outside the output folder (every command runs in an empty working directory inside the test's tree,
+and the whole tree is compared before and after), every scene has a folder of its own, and a name
+that cannot be used is refused with exit status 2 and one line naming the file and the key.
 """
 import hashlib
 import json
