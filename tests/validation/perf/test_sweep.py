@@ -86,3 +86,17 @@ def test_page_writes_all_three_files(tmp_path):
            "machine": {"platform": "p", "cpus": 2}, "reference": {"spp": 64, "integrator": "direct"}}
     paths = sweep_page.write(res, tmp_path / "x")
     assert all(p.is_file() for p in paths.values())
+
+
+def test_sweep_json_writes_nan_as_null(tmp_path):
+    """A point whose error is NaN (a reference of zeros, say): null in sweep.json, which a strict parser reads."""
+    import numpy as np
+    res = {"scene": "x", "native": [dict(pt("phong k=1", np.float32(0.01), float("nan")), compile=0.1,
+                                         ciede2000_mean=float("inf"), pareto=True)],
+           "mitsuba": [{"spp": 1, "seconds": 0.02, "compile": 0.1, "rel_mse": 0.1, "ciede2000_mean": 1.0}],
+           "pareto": [0], "sentences": ["s"], "measured": "now", "cached": False, "runs": 1,
+           "machine": {"platform": "p", "cpus": 2}, "reference": {"spp": 64, "integrator": "direct"}}
+    text = sweep_page.write(res, tmp_path / "x")["json"].read_text()
+    point = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in sweep.json"))["native"][0]
+    assert point["rel_mse"] is None and point["ciede2000_mean"] is None and point["seconds"] == float(np.float32(0.01))
+    assert "NaN" not in text and "Infinity" not in text

@@ -142,3 +142,12 @@ def test_a_non_finite_term_fails_its_scene(scenes):
     f.buffers["diffuse"][2, 2, 0] = np.inf
     result = stability.check(scene, {"phong": f}, float64=False, case=False)
     assert result["verdict"] == "fail"
+
+
+def test_a_row_writes_nan_and_inf_as_null_and_numbers_as_floats():
+    """JSON has no NaN: a worst value or limit that is not finite is null, never the string "NaN"."""
+    row = Finding("nan worst", "a NaN worst", False, float("nan"), float("-inf")).as_dict()
+    assert row["worst"] is None and row["limit"] is None
+    row = Finding("ints", "integer worst and limit", True, np.int64(3), 0).as_dict()
+    assert row["worst"] == 3.0 and isinstance(row["worst"], float) and isinstance(row["limit"], float)
+    assert json.loads(json.dumps(row, allow_nan=False)) == row
