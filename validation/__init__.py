@@ -12,8 +12,9 @@ One sub-package a job:
     validation.research   studies: the ladder across a grid of a scene's parameters
     validation.commands   ``phong-validate``: one module per subcommand
 
-and beside them ``errors`` (HarnessError and its kinds), ``store`` (atomic writes, the cache),
-``progress`` (progress bars) and ``suite`` (loading and checking the scenes of a run).
+and beside them ``errors`` (HarnessError and its kinds), ``store`` (atomic writes, the JSON writer,
+the cache), ``names`` (the one rule by which a name becomes a folder), ``progress`` (progress bars)
+and ``suite`` (loading and checking the scenes of a run).
 
     from validation.mitsuba.reference import render_reference    # mean + stderr, cached
     from validation.measure.agreement import agreement_of         # per-pixel z-test, native vs reference
