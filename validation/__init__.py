@@ -22,7 +22,8 @@ between perf and report):
 and beside them ``suite`` (loading and checking the scenes of a run), ``machine`` (the machine and
 versions timings depend on, the speed probe), ``progress`` (progress bars), ``timings`` (the
 statistics of timing samples), ``clock`` (the UTC time documents record), ``store`` (atomic
-writes, digests, the cache), ``errors`` (HarnessError and its kinds), ``masking`` (a URL's password
+writes, the JSON writer, digests, the cache), ``names`` (the one rule by which a name becomes a
+folder), ``errors`` (HarnessError and its kinds), ``masking`` (a URL's password
 hidden wherever it is shown or recorded) and ``digests`` (the one JSON hash).
 
     from validation.mitsuba.reference import render_reference    # mean + stderr, cached

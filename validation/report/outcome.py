@@ -17,6 +17,7 @@ from pathlib import Path
 
 from validation.report import document
 from validation.stability.checks import refused_cases
+from validation.store import finite
 
 __all__ = ["refused", "exit_status", "run_document"]
 
@@ -43,6 +44,6 @@ def run_document(entries: list[dict], errors: list[dict], refusals: list[dict], 
     doc = document.document(entries, settings, argv, time.perf_counter() - started, status, errors=errors)
     document.attach_atlas(doc, outdir)
     if refusals:
-        doc["refused"] = document.finite(refusals)
+        doc["refused"] = finite(refusals)
     doc["source"] = code
     return doc
