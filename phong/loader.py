@@ -13,11 +13,13 @@ given together with its own coefficients are errors too. Mesh files are only che
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from .conductors import CONDUCTORS
+from .materials import phong_params
 from .media import PRESETS, preset_coefficients
 from .scene import (
     BSDFS,
@@ -35,8 +37,10 @@ from .scene import (
     MAX_LENGTH,
     MAX_MAGNITUDE,
     MAX_MEDIUM_COEFFICIENT,
+    MAX_MEDIUM_IOR,
     MAX_MEDIUM_SCALE,
     MAX_PCF,
+    MAX_RADIANCE,
     MAX_REFERENCE_DEPTH,
     MAX_SHADOW_BIAS,
     MAX_SHADOW_RESOLUTION,
@@ -44,6 +48,8 @@ from .scene import (
     MAX_SPP,
     MAX_SUBDIVISIONS,
     MAX_SUPERSAMPLE,
+    MIN_FOV,
+    MIN_ROUGHNESS,
     MIN_SHADOW_RESOLUTION,
     MODELS,
     NORMALS,
@@ -210,8 +216,8 @@ def _num(v) -> str:
 
 
 def _limit(x: float) -> str:
-    """A limit for a message: 1e30, not Python's 1e+30."""
-    return f"{x:g}".replace("e+", "e")
+    """A limit for a message: 1e30 and 1e6, not Python's 1e+30 and 1e+06."""
+    return re.sub(r"e\+0*", "e", f"{x:g}")
 
 
 def _one_of(choices) -> str:
@@ -244,6 +250,9 @@ def _camera(r: _Reader | None, file) -> Camera:
         height=r.integer("height", Camera.height, lo=1, hi=MAX_IMAGE_SIZE),
     )
     r.done()
+    if c.fov < MIN_FOV:
+        r.fail("fov", f"expected a field of view >= {_limit(MIN_FOV)} degrees (tan(fov / 2) and its reciprocal "
+               f"in float32), got {c.fov!r}")
     view = [target - eye for target, eye in zip(c.target, c.eye, strict=True)]
     vlen = math.sqrt(sum(x * x for x in view))
     if vlen < 1e-12:
@@ -355,7 +364,7 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
         m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), ambient=r.color("ambient"))
     elif bsdf == "roughplastic":
         m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3),
-                     alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
+                     alpha=_roughness(r),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
                      ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=r.color("ambient"))
     else:
@@ -371,11 +380,21 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
         if conductor is not None and conductor not in CONDUCTORS:
             r.fail("conductor", f"unknown conductor {conductor!r}; expected one of {', '.join(sorted(CONDUCTORS))}")
         m = Material(name, bsdf, diffuse=(0.0,) * 3,
-                     alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
+                     alpha=_roughness(r),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
                      conductor=conductor, eta=eta, k=k, ambient=r.color("ambient"))
     r.done()
     return m
+
+
+def _roughness(r: _Reader) -> float:
+    """A microfacet roughness ``alpha`` in [MIN_ROUGHNESS, 1]: below, its Phong exponent 2 / a^2 - 2
+    would pass MAX_EXPONENT (and a^2 underflow to 0 for a denormal a)."""
+    a = r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True)
+    if a < MIN_ROUGHNESS:
+        r.fail("alpha", f"expected a roughness in [{_limit(MIN_ROUGHNESS)}, 1] (its Phong exponent 2 / a^2 - 2 at "
+               f"most {_limit(MAX_EXPONENT)}), got {a!r}")
+    return a
 
 
 def _dielectric(r: _Reader, name: str, bsdf: str, media: dict[str, Medium]) -> Material:
@@ -390,9 +409,12 @@ def _dielectric(r: _Reader, name: str, bsdf: str, media: dict[str, Medium]) -> M
         if medium not in media:
             r.fail("interior", f"unknown medium {medium!r}; defined: {', '.join(media) or 'none'}")
         interior = media[medium]
+        if ior > MAX_MEDIUM_IOR:
+            r.fail("ior", f"expected ior <= {_limit(MAX_MEDIUM_IOR)} for a dielectric with an interior medium "
+                   f"(the dipole's diffuse Fresnel fit), got {ior!r}")
     kw = dict(diffuse=(0.0,) * 3, ior=ior, interior=interior, ambient=r.color("ambient"))
     if bsdf == "roughdielectric":
-        kw.update(alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
+        kw.update(alpha=_roughness(r),
                   distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS))
     return Material(name, bsdf, **kw)
 
@@ -527,6 +549,33 @@ def _check_lengths(scene: Scene, file) -> None:
                 check(f"light[{i}].{name}", getattr(light, name))
 
 
+def peak_reflectance(m: Material) -> float:
+    """An upper bound, 1/sr, of what the material's mapped Phong terms (phong.materials) reflect of an
+    irradiance of 1 in any model: kd / pi + ks (alpha + 2) / (2 pi) (the normalized lobes) or kd + ks
+    (the classic ones), the largest channel; ka, which an ambient light sees, counts as kd."""
+    p = phong_params(m)
+    kd = max(max(p.kd), max(p.ka))
+    ks = max(p.ks)
+    return max(kd / math.pi + ks * (p.alpha + 2.0) / (2.0 * math.pi), kd + ks)
+
+
+def _check_radiance(scene: Scene, file) -> None:
+    """Each light's largest value (pi L for radiances) times the largest peak reflectance of a material
+    in use at most MAX_RADIANCE, naming the light's key (the product overflows, not either factor)."""
+    used = {o.material for o in scene.objects}
+    peak, name = max((peak_reflectance(m), m.name) for m in scene.materials if m.name in used)
+    emitters = [(f"light[{i}]", light) for i, light in enumerate(scene.lights)]
+    emitters += [("ambient", scene.ambient)] if scene.ambient is not None else []
+    for where, light in emitters:
+        key = next(k for k in ("intensity", "irradiance", "radiance") if hasattr(light, k))
+        value = max(getattr(light, key))
+        limit = MAX_RADIANCE / peak / (math.pi if key == "radiance" else 1.0)
+        if value > limit:
+            raise SceneError(file, f"{where}.{key}", f"expected at most {limit:.3g} with material {name!r} (its peak "
+                             f"reflectance {peak:.3g}/sr times this stays within {_limit(MAX_RADIANCE)} W/m^2/sr, "
+                             f"whose square float32 holds), got {value:g}")
+
+
 def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     """Build a Scene from an already-parsed TOML document (``file`` is only used in messages)."""
     r = _Reader(file, data, "")
@@ -566,6 +615,7 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
                   objects=objects, lights=lights, ambient=ambient, render=render, reference=reference,
                   effects=effects, shadows=shadows, path=Path(file) if file else None, media=tuple(media.values()))
     _check_lengths(scene, file)
+    _check_radiance(scene, file)
     return scene
 
 

@@ -108,7 +108,11 @@ class PhongParams:
 
 
 def roughness_to_exponent(a: float) -> float:
-    """alpha = 2 / a^2 - 2 (Walter et al. 2007, Beckmann roughness a in (0, 1])."""
+    """alpha = 2 / a^2 - 2 (Walter et al. 2007, Beckmann roughness a in (0, 1]), at most MAX_EXPONENT:
+    the loader admits a >= MIN_ROUGHNESS, where it is below; a smaller a (a Material made in code)
+    gets MAX_EXPONENT, never a division by an a^2 that underflowed to 0."""
+    if not a * a > 2.0 / (MAX_EXPONENT + 2.0):
+        return MAX_EXPONENT
     return max(0.0, 2.0 / (a * a) - 2.0)
 
 
@@ -234,6 +238,8 @@ class FittedTable:
             doc = json.loads(text, parse_constant=lambda c: float("nan"))
         except ValueError as e:
             raise SceneError(path, "", f"invalid JSON: {e}") from None
+        except RecursionError:
+            raise SceneError(path, "", "invalid JSON: arrays or objects nested too deeply") from None
         return cls(_check_table(doc, path), path)
 
     def as_dict(self) -> dict:

@@ -37,7 +37,8 @@ INTEGRATORS = ("auto", "direct", "path", "volpath")
 # arithmetic), not physically plausible.
 MAX_IMAGE_SIZE = 16384          # pixels per side (camera.width / height, --width / --height)
 MAX_SUPERSAMPLE = 16            # k of the k x k samples per pixel ([render] supersample, --supersample)
-MAX_FOV = 179.0                 # degrees, vertical field of view; it must also be > 0
+MIN_FOV = 0.01                  # degrees: tan(fov / 2) and its reciprocal stay well inside float32
+MAX_FOV = 179.0                 # degrees, vertical field of view
 MAX_SPP = 1 << 20               # [reference] spp
 MAX_REFERENCE_DEPTH = 1024      # [reference] max_depth, as Mitsuba counts a path's depth
 MIN_SHADOW_RESOLUTION = 8       # texels per side of a shadow map ([shadows] resolution, area_resolution)
@@ -46,7 +47,12 @@ MAX_AREA_RESOLUTION = 4096      # [shadows] area_resolution: a cube map per area
 MAX_SHADOW_BIAS = 1e6           # texels ([shadows] bias, slope_bias)
 MAX_PCF = 15                    # [shadows] pcf: the filter is pcf x pcf texels
 MAX_EXPONENT = 1e6              # Phong exponent alpha
+#: microfacet roughness a: the mapped Phong exponent 2 / a^2 - 2 stays <= MAX_EXPONENT (a^2 never underflows)
+MIN_ROUGHNESS = 1.5e-3
 MAX_IOR = 10.0                  # roughplastic / dielectric ior; it must also be > 1
+#: ior of a dielectric with an interior medium: the dipole's diffuse Fresnel reflectance F_dr (a fit
+#: for eta up to about 3) reaches 1 near 3.85, where its A = (1 + F_dr) / (1 - F_dr) has a pole
+MAX_MEDIUM_IOR = 3.0
 MAX_CUTOFF = 90.0               # degrees, spot cone half-angle; it must also be > 0
 MAX_AREA_SAMPLES = 4096         # samples of one area or sphere light
 MAX_MEDIUM_COEFFICIENT = 1e9    # 1/m, sigma_a and sigma_s of a [[medium]] (a mean free path of 1 nm)
@@ -56,6 +62,10 @@ MAX_SPHERE_SUBDIVISIONS = 8     # icosphere level: 20 * 4^8 = 1.3 million triang
 MAX_SUBDIVISIONS = 10           # every other primitive's tessellation level
 MAX_MAGNITUDE = 1e30            # |x| of any number, so that float() of a TOML integer cannot overflow
 MAX_LENGTH = 1e12               # metres, positions and sizes: squared, a length stays far inside float32 (3.4e38)
+#: W/m^2/sr: a light's value (I, E, or pi L for an area, sphere or ambient light) times the largest peak
+#: reflectance of the scene's materials (phong.loader); squared (the reference's second moment), it stays
+#: inside float32
+MAX_RADIANCE = 1e18
 
 
 class SceneError(ValueError):

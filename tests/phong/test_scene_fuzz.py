@@ -1,5 +1,8 @@
 """Properties of the scene loader (issue 7): fed random and mutated TOML it returns a sound Scene or
-raises phong.SceneError (one line, naming the file) and nothing else; `phong render` then exits 2."""
+raises phong.SceneError (one line, naming the file) and nothing else; `phong render` then exits 2.
+Issue 27: every value of every suite scene replaced by extremes and bound neighbours
+(tests/scene_mutations.py) loads soundly or is refused, and what loads renders finite and
+non-negative; the shrunk failures the property found are kept as regular tests."""
 import copy
 import dataclasses
 import datetime
@@ -11,6 +14,7 @@ import tomllib
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -18,15 +22,15 @@ from hypothesis import strategies as st
 import phong
 from phong import loader, scene
 from phong.cli import main
+from phong.materials import material_params, roughness_to_exponent
+from phong.render import Renderer
+from tests.builders import SUITE
+from tests.scene_mutations import DATES, get, suite_document, suite_mutations
 
 
 def examples(n):
     """Hypothesis settings for n examples; no deadline (the first call imports and compiles)."""
     return settings(max_examples=n, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-
-DATES = [datetime.datetime(1979, 5, 27, 7, 32, tzinfo=datetime.timezone.utc), datetime.date(1979, 5, 27),
-         datetime.time(7, 32, 0)]
 
 
 # --------------------------------------------------------------------------- a tiny TOML writer
@@ -91,12 +95,6 @@ def key_path(path) -> str:
     for p in path:
         out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
     return out
-
-
-def get(doc, path):
-    for p in path:
-        doc = doc[p]
-    return doc
 
 
 def replaced(doc, path, value):
@@ -356,3 +354,126 @@ def test_cli_subprocess_refuses_mutated_files(base, shared_scene_dir, data):
     p = subprocess.run([*command, "render", str(file), "-o", str(out)], capture_output=True, text=True, timeout=60)
     assert (p.returncode, p.stderr, p.stdout) == (2, message, "")
     assert not out.parent.exists()
+
+
+# --------------------------------------------------------------------------- every key of every suite scene
+
+#: keys that do not change a native 32 x 32 frame (it is rendered at that size)
+NOT_RENDERED = {"name", "description", "version", "reference", ("camera", "width"), ("camera", "height")}
+
+
+def changes_the_render(paths) -> bool:
+    return not all(p[0] in NOT_RENDERED or tuple(p[:2]) in NOT_RENDERED for p in paths)
+
+
+def affordable(result: scene.Scene) -> bool:
+    """A 32 x 32 frame in well under a second: no shadow map beyond 512 texels, no primitive beyond
+    20 * 4^5 triangles (those limits cost time, not precision, and have tests of their own)."""
+    s = result.shadows
+    return s.resolution <= 512 and s.area_resolution <= 512 and all(
+        o.subdivisions <= 5 for o in result.objects if o.shape != "mesh")
+
+
+_RENDERED: dict = {}
+
+
+def native_frame(result: scene.Scene) -> np.ndarray:
+    """The scene at 32 x 32 (area lights at 4 samples), once per distinct Scene."""
+    if result not in _RENDERED:
+        _RENDERED[result] = Renderer(result, area_samples=4).render(width=32, height=32).image
+    return _RENDERED[result]
+
+
+def assert_renders(result):
+    image = native_frame(result)
+    assert image.shape == (32, 32, 3)
+    assert np.isfinite(image).all() and image.min() >= 0.0
+
+
+@examples(3000)
+@given(case=suite_mutations())
+def test_every_value_of_every_suite_scene_loads_soundly(case):
+    """Load only: a Scene that is sound, or one line naming the file; thousands of edits in seconds."""
+    file, doc, _ = case
+    assert_sound(outcome(doc, file), file)
+
+
+@examples(400)
+@given(case=suite_mutations(numbers_only=True))
+def test_every_suite_scene_that_loads_renders_finite(case):
+    """Where an edited suite scene loads and the edit can change the frame, it renders at 32 x 32,
+    finite and non-negative, without an exception."""
+    file, doc, keys = case
+    result = outcome(doc, file)
+    assert_sound(result, file)
+    if isinstance(result, scene.Scene) and changes_the_render(keys) and affordable(result):
+        assert_renders(result)
+
+
+# --------------------------------------------------------------------------- the failures it found, kept
+
+def _edited(name: str, path, value):
+    file = SUITE / name
+    doc = copy.deepcopy(suite_document(file))
+    get(doc, path[:-1])[path[-1]] = value
+    return file, doc
+
+
+@pytest.mark.parametrize("name, path, value, key, detail", [
+    # 2 / (a * a) - 2 divided by an a^2 that underflowed to 0 (the issue's ZeroDivisionError)
+    ("point-roughplastic.toml", ("material", 1, "alpha"), 1e-320, "material[1].alpha",
+     "expected a roughness in [0.0015, 1] (its Phong exponent 2 / a^2 - 2 at most 1e6), got 1e-320"),
+    ("point-roughplastic.toml", ("material", 1, "alpha"), 5e-324, "material[1].alpha", "got 5e-324"),
+    # a^2 = 1e-90: an exponent of 2e90, infinite in float32
+    ("point-roughconductor.toml", ("material", 1, "alpha"), 1e-45, "material[1].alpha", "got 1e-45"),
+    ("glass-spot.toml", ("material", 2, "alpha"), 0.0014999999999999998, "material[2].alpha", "[0.0015, 1]"),
+    # tan(fov / 2) of a denormal fov is 0: 1 / tan_y divided by zero in phong.camera
+    ("point-roughplastic.toml", ("camera", "fov"), 5e-324, "camera.fov",
+     "expected a field of view >= 0.01 degrees (tan(fov / 2) and its reciprocal in float32), got 5e-324"),
+    # the dipole's F_dr reaches 1 at ior 3.848: A = (1 + F_dr) / (1 - F_dr) overflows math.exp
+    ("milk-skin-area.toml", ("material", 1, "ior"), 3.9, "material[1].ior",
+     "expected ior <= 3 for a dielectric with an interior medium (the dipole's diffuse Fresnel fit), got 3.9"),
+    ("milk-skin-area.toml", ("material", 2, "ior"), 10.0, "material[2].ior", "got 10.0"),
+    # the Mitsuba reference squared a radiance of 3.5e28 (the second moment): NaN / Inf in 26 pixels
+    ("sphere-point.toml", ("light", 0, "intensity"), 1e30, "light[0].intensity",
+     "expected at most 3.79e+17 with material 'red-plastic' (its peak reflectance 2.64/sr times this stays within "
+     "1e18 W/m^2/sr, whose square float32 holds), got 1e+30"),
+    ("sphere-point.toml", ("material", 0, "diffuse"), 1e30, "light[0].intensity",
+     "expected at most 1e-12 with material 'red-plastic'"),
+])
+def test_found_by_the_fuzz_refused_with_the_key_and_the_range(name, path, value, key, detail):
+    file, doc = _edited(name, path, value)
+    e = outcome(doc, file)
+    assert isinstance(e, scene.SceneError) and e.key == key and detail in e.detail, e
+
+
+@pytest.mark.parametrize("name, path, value", [
+    ("point-roughplastic.toml", ("material", 1, "alpha"), scene.MIN_ROUGHNESS),
+    ("point-roughconductor.toml", ("material", 1, "alpha"), scene.MIN_ROUGHNESS),
+    ("point-roughplastic.toml", ("camera", "fov"), scene.MIN_FOV),
+    ("milk-skin-area.toml", ("material", 1, "ior"), scene.MAX_MEDIUM_IOR),
+])
+def test_the_bounds_themselves_load_and_render_finite(name, path, value):
+    file, doc = _edited(name, path, value)
+    s = loader.parse_scene(doc, file)
+    assert all(0.0 <= p.alpha <= scene.MAX_EXPONENT for p in material_params(s).values())
+    assert_renders(s)
+
+
+def test_a_roughness_below_the_bound_made_in_code_maps_to_the_largest_exponent():
+    assert roughness_to_exponent(1e-320) == roughness_to_exponent(0.0) == scene.MAX_EXPONENT
+    assert roughness_to_exponent(scene.MIN_ROUGHNESS) == 2.0 / scene.MIN_ROUGHNESS ** 2 - 2.0 < scene.MAX_EXPONENT
+    assert roughness_to_exponent(0.1) == 2.0 / (0.1 * 0.1) - 2.0 and roughness_to_exponent(1.0) == 0.0
+
+
+def test_phong_render_of_the_issues_scene_exits_2_naming_the_key(tmp_path, capsys):
+    """The issue's case as a user meets it: a suite scene with alpha = 1e-320, through `phong render`."""
+    text = (SUITE / "point-roughplastic.toml").read_text()
+    assert "alpha = 0.15\n" in text
+    file = tmp_path / "denormal-alpha.toml"
+    file.write_text(text.replace("alpha = 0.15\n", "alpha = 1e-320\n"))
+    rc = main(["render", str(file), "-o", str(tmp_path / "out" / "a.png")])
+    assert (rc, capsys.readouterr().err) == (2, f"phong: error: {file}: material[1].alpha: expected a roughness in "
+                                                f"[0.0015, 1] (its Phong exponent 2 / a^2 - 2 at most 1e6), got "
+                                                f"1e-320\n")
+    assert not (tmp_path / "out").exists()

@@ -250,9 +250,11 @@ def light_spec(light) -> dict:
 
 
 def _far_clip(scene: Scene, geo) -> float:
+    """Beyond the scene, and beyond the near plane, which Mitsuba requires (a target far away puts the
+    near plane, a fraction of the eye-target distance, past every object: both images are black)."""
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
     far = float(np.linalg.norm(geo.positions - eye, axis=1).max()) if geo.positions.size else 1.0
-    return max(1e4, 4.0 * far)
+    return max(1e4, 4.0 * far, 2.0 * camera.near_clip(scene.camera))
 
 
 # --------------------------------------------------------------------------- the scene
