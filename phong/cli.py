@@ -10,15 +10,19 @@ that ``phong-validate fit`` writes (phong.materials); a material without a fit i
 anything is written.
 
 Exit status 0 when done, 2 on bad input or environment: one line on stderr naming the file and
-key, and no output file is written.
+key, and no output file is written. An unexpected error (a bug) exits 2 too, with one line naming
+the scene and the step that failed and where its traceback went (phong.failures: OUT/error.log in
+the output folder when it exists, else a temporary file); ``PHONG_DEBUG=1`` shows the traceback.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
+from .failures import output_folder, report, step
 from .scene import MAX_IMAGE_SIZE, MAX_SUPERSAMPLE, MODELS, PHONG_PARAMETERS, SHADINGS, one_line
 
 
@@ -128,27 +132,34 @@ def render_command(args) -> int:
     plans = []
     table = None
     for f, outs in _targets(files, args.output):   # validate every scene before writing anything
-        s = loader.load_scene(f)
+        with step("loading", f):
+            s = loader.load_scene(f)
         if any(o.shape == "mesh" for o in s.objects):
-            geometry.scene_geometry(s)   # reads the mesh files (cached for the render)
+            with step("reading the meshes", f):
+                geometry.scene_geometry(s)   # reads the mesh files (cached for the render)
         parameters = args.phong_parameters or s.render.phong_parameters
         if parameters == "fitted":
-            table = table or materials.FittedTable.read()
-            materials.material_params(s, parameters, args.model or s.render.model, table)   # every fit exists
+            with step("reading the fitted parameters", f):
+                table = table or materials.FittedTable.read()
+                materials.material_params(s, parameters, args.model or s.render.model, table)   # every fit exists
         plans.append((s, outs, parameters))
     for s, outs, parameters in plans:
         try:
-            frame = Renderer(s, args.backend, phong_parameters=parameters, fitted=table).render(
-                args.shading, args.model, args.supersample, args.width, args.height)
+            with step("rendering", s.path):
+                frame = Renderer(s, args.backend, phong_parameters=parameters, fitted=table).render(
+                    args.shading, args.model, args.supersample, args.width, args.height)
         except backend.BackendError as e:
             raise CliError(str(e)) from None
         for out in outs:
-            _write(out, frame.image, args.exposure)
+            with step(f"writing {out}", s.path):
+                _write(out, frame.image, args.exposure)
         st, tm = frame.stats, frame.timings
         passes = ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in tm.items() if k != "total")
-        print(f"{s.name}: {st['width']}x{st['height']} {st['shading']}/{st['model']} k={st['supersample']} "
-              f"{'(fitted parameters) ' if parameters == 'fitted' else ''}"
-              f"{st['triangles']} triangles -> {', '.join(map(str, outs))} in {1000 * tm['total']:.1f} ms ({passes})")
+        with step("reporting", s.path):
+            print(f"{s.name}: {st['width']}x{st['height']} {st['shading']}/{st['model']} k={st['supersample']} "
+                  f"{'(fitted parameters) ' if parameters == 'fitted' else ''}"
+                  f"{st['triangles']} triangles -> {', '.join(map(str, outs))} in {1000 * tm['total']:.1f} ms "
+                  f"({passes})")
     return 0
 
 
@@ -165,6 +176,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("phong: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # noqa: BLE001 - a bug: one line naming the scene and the step, the traceback in a log
+        if os.environ.get("PHONG_DEBUG"):
+            raise
+        print(report(e, "phong", output_folder(args.output or "out")), file=sys.stderr)
+        return 2
     return 0
 
 

@@ -19,7 +19,10 @@ not load Mitsuba.
 
 Exit status: 0 done; 1 a comparison or regression failed (the subcommand returns it); 2 bad input
 or environment: one line on stderr naming the file and key, no traceback (``PHONG_DEBUG=1``
-shows it), and nothing half-written.
+shows it), and nothing half-written. An unexpected error (a bug) exits 2 as well, with one line
+that names the scene and the step that failed (as the pipeline marked it with phong.failures.step)
+and the file holding its traceback: ``error.log`` in the ``-o`` folder when that exists, else a
+temporary file.
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ import os
 import sys
 
 from phong import cli as phong_cli
+from phong import failures
 from phong.backend import BackendError
 from phong.image import ImageError
 from phong.scene import SceneError, one_line
@@ -75,9 +79,10 @@ def _parser(load: str | None) -> argparse.ArgumentParser:
 
 
 def _message(e: BaseException) -> str:
+    """The line for bad input or environment (one of KNOWN_ERRORS)."""
     if isinstance(e, OSError) and not isinstance(e, HarnessError) and e.filename:
         return f"{e.filename}: {e.strerror or e}"
-    return str(e) if isinstance(e, KNOWN_ERRORS) else f"{type(e).__name__}: {e}"
+    return str(e)
 
 
 def main(argv=None) -> int:
@@ -101,5 +106,9 @@ def main(argv=None) -> int:
             return 130
         if os.environ.get("PHONG_DEBUG"):
             raise
+        if not isinstance(e, KNOWN_ERRORS):   # a bug: where it happened, and its traceback in a log
+            print(failures.report(e, "phong-validate", failures.output_folder(getattr(args, "output", None))),
+                  file=sys.stderr)
+            return 2
         print(one_line(f"phong-validate: error: {_message(e)}"), file=sys.stderr)
         return 2

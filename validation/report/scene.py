@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from phong.failures import step
 from validation.ladder import divergence, external
 from validation.machine import here
 from validation.report.document import scene_entry
@@ -29,7 +30,7 @@ def measure_external(lad, item, srcs, checked, must_pass_mode, progress) -> None
             image, path = checked["images"][item.slug, s.label]
             external.measure(lad, s, image, file=path, must_pass=must)
             continue
-        with progress.render(f"external · {s.label}", 1) as advance:
+        with progress.render(f"external · {s.label}", 1) as advance, step(s.option, item.file):
             image, seconds = external.call_renderer(s, checked["renderers"][s.label], item.scene)
             advance(1)
         external.measure(lad, s, image, seconds=seconds, must_pass=must)
@@ -40,11 +41,15 @@ def scene_report(item, settings, progress, root: Path, srcs=(), checked=None) ->
     written under ``root / item.slug``; its entry, with the ``machine`` that rendered and timed it
     (validation.machine.here)."""
     with progress.scene(item.scene.name):
-        lad = divergence.ladder(item.scene, settings, progress)
+        with step("the ladder", item.file):
+            lad = divergence.ladder(item.scene, settings, progress)
         if srcs:
             measure_external(lad, item, srcs, checked, settings.must_pass, progress)
-        files = write_scene_files(lad, Path(root) / item.slug)
-        entry = scene_entry(lad, item.file, item.slug, files, stability=scene_stability(item.scene, lad))
+        with step("writing its files", item.file):
+            files = write_scene_files(lad, Path(root) / item.slug)
+        with step("its stability table", item.file):
+            stability = scene_stability(item.scene, lad)
+        entry = scene_entry(lad, item.file, item.slug, files, stability=stability)
         entry["machine"] = here(settings.backend)
         progress.scene_done(entry["verdict"], lad.seconds)
     return entry
