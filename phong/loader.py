@@ -361,9 +361,9 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
         m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), specular=r.color("specular", (0.0,) * 3),
                      exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=r.color("ambient"))
     elif bsdf == "diffuse":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), ambient=r.color("ambient"))
+        m = Material(name, bsdf, diffuse=_albedo(r), ambient=r.color("ambient"))
     elif bsdf == "roughplastic":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3),
+        m = Material(name, bsdf, diffuse=_albedo(r),
                      alpha=_roughness(r),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
                      ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=r.color("ambient"))
@@ -385,6 +385,17 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
                      conductor=conductor, eta=eta, k=k, ambient=r.color("ambient"))
     r.done()
     return m
+
+
+def _albedo(r: _Reader) -> Color:
+    """The ``diffuse`` of a diffuse or roughplastic material: an albedo, each channel in [0, 1] (Mitsuba's
+    plugins refuse a reflectance above 1; a phong material's kd may pass it, as the classic model's do)."""
+    c = r.color("diffuse", (0.5,) * 3)
+    for i, x in enumerate(c):
+        if x > 1.0:
+            r.fail(f"diffuse[{i}]" if isinstance(r.table.get("diffuse"), list) else "diffuse",
+                   f"expected an albedo in [0, 1], got {x!r}")
+    return c
 
 
 def _roughness(r: _Reader) -> float:

@@ -434,6 +434,11 @@ def _edited(name: str, path, value):
     ("milk-skin-area.toml", ("material", 1, "ior"), 3.9, "material[1].ior",
      "expected ior <= 3 for a dielectric with an interior medium (the dipole's diffuse Fresnel fit), got 3.9"),
     ("milk-skin-area.toml", ("material", 2, "ior"), 10.0, "material[2].ior", "got 10.0"),
+    # Mitsuba's diffuse and roughplastic refuse a reflectance above 1 (a RuntimeError from its parser)
+    ("ambient-occlusion.toml", ("material", 0, "diffuse"), 2.9999999999999996, "material[0].diffuse",
+     "expected an albedo in [0, 1], got 2.9999999999999996"),
+    ("point-roughplastic.toml", ("material", 1, "diffuse"), [0.5, 1.0000000000000002, 0.5], "material[1].diffuse[1]",
+     "expected an albedo in [0, 1], got 1.0000000000000002"),
     # the Mitsuba reference squared a radiance of 3.5e28 (the second moment): NaN / Inf in 26 pixels
     ("sphere-point.toml", ("light", 0, "intensity"), 1e30, "light[0].intensity",
      "expected at most 3.79e+17 with material 'red-plastic' (its peak reflectance 2.64/sr times this stays within "
