@@ -3,9 +3,10 @@
 A pipeline wraps its steps in :func:`step`; an exception that leaves one carries the innermost
 step as ``failed_step`` (a :class:`Step`). A command line that meets an exception it does not
 know as bad input prints :func:`report` of it, one line: the scene, the step, the exception's own
-message (never its class name), and the file :func:`write_log` wrote its traceback to,
-``FOLDER/error.log`` in the command's output folder when that exists, else a new temporary file.
-Exit status 2, as for bad input; ``PHONG_DEBUG=1`` shows the traceback instead.
+message (never its class name), and the file :func:`write_log` wrote its traceback to:
+``FOLDER/error.log`` when the command names an output folder that exists and may take it
+(``phong render``'s), else a new temporary file (``phong-validate``, whose ``-o`` folder a failed
+run leaves as it was). Exit status 2, as for bad input; ``PHONG_DEBUG=1`` shows the traceback instead.
 """
 from __future__ import annotations
 

@@ -21,8 +21,8 @@ Exit status: 0 done; 1 a comparison or regression failed (the subcommand returns
 or environment: one line on stderr naming the file and key, no traceback (``PHONG_DEBUG=1``
 shows it), and nothing half-written. An unexpected error (a bug) exits 2 as well, with one line
 that names the scene and the step that failed (as the pipeline marked it with phong.failures.step)
-and the file holding its traceback: ``error.log`` in the ``-o`` folder when that exists, else a
-temporary file.
+and the file holding its traceback, a new temporary file: the ``-o`` folder is left as it was
+(outputs are staged and replace it whole only when done).
 """
 from __future__ import annotations
 
@@ -106,9 +106,9 @@ def main(argv=None) -> int:
             return 130
         if os.environ.get("PHONG_DEBUG"):
             raise
-        if not isinstance(e, KNOWN_ERRORS):   # a bug: where it happened, and its traceback in a log
-            print(failures.report(e, "phong-validate", failures.output_folder(getattr(args, "output", None))),
-                  file=sys.stderr)
+        if not isinstance(e, KNOWN_ERRORS):
+            # a bug: where it happened, its traceback in a temporary file (a failed run leaves -o as it was)
+            print(failures.report(e, "phong-validate", None), file=sys.stderr)
             return 2
         print(one_line(f"phong-validate: error: {_message(e)}"), file=sys.stderr)
         return 2
