@@ -7,7 +7,10 @@ negative radiometric quantities, zero-length directions, an up vector parallel t
 ``beam > cutoff``, unknown material or conductor names and missing mesh files are all errors.
 Media (``[[medium]]``, the interior of a dielectric): an unknown medium or preset name, a medium on
 a material that is not a (thick) dielectric, a negative or huge coefficient, |g| >= 1, and a preset
-given together with its own coefficients are errors too. Mesh files are only checked to exist here;
+given together with its own coefficients are errors too. Bounds that keep the renderers' formulas
+finite (phong.scene: a roughness whose Phong exponent would pass MAX_EXPONENT, a field of view below
+MIN_FOV, an albedo above 1, a light whose value times the brightest material's peak reflectance
+passes MAX_RADIANCE) are errors as well. Mesh files are only checked to exist here;
 :mod:`phong.geometry` reads them.
 """
 from __future__ import annotations
@@ -19,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .conductors import CONDUCTORS
-from .materials import phong_params
+from .materials import peak_reflectance
 from .media import PRESETS, preset_coefficients
 from .scene import (
     BSDFS,
@@ -558,16 +561,6 @@ def _check_lengths(scene: Scene, file) -> None:
         for name in ("position", "target", "center", "size", "radius"):
             if hasattr(light, name):
                 check(f"light[{i}].{name}", getattr(light, name))
-
-
-def peak_reflectance(m: Material) -> float:
-    """An upper bound, 1/sr, of what the material's mapped Phong terms (phong.materials) reflect of an
-    irradiance of 1 in any model: kd / pi + ks (alpha + 2) / (2 pi) (the normalized lobes) or kd + ks
-    (the classic ones), the largest channel; ka, which an ambient light sees, counts as kd."""
-    p = phong_params(m)
-    kd = max(max(p.kd), max(p.ka))
-    ks = max(p.ks)
-    return max(kd / math.pi + ks * (p.alpha + 2.0) / (2.0 * math.pi), kd + ks)
 
 
 def _check_radiance(scene: Scene, file) -> None:

@@ -195,6 +195,16 @@ def phong_params(m: Material) -> PhongParams:
     return with_ambient(m, kd, ks, alpha)
 
 
+def peak_reflectance(m: Material) -> float:
+    """An upper bound, 1/sr, of what the material's mapped Phong terms (:func:`phong_params`) reflect of an
+    irradiance of 1 in any model: kd / pi + ks (alpha + 2) / (2 pi) (the normalized lobes) or kd + ks
+    (the classic ones), the largest channel; ka, which an ambient light sees, counts as kd."""
+    p = phong_params(m)
+    kd = max(max(p.kd), max(p.ka))
+    ks = max(p.ks)
+    return max(kd / math.pi + ks * (p.alpha + 2.0) / (2.0 * math.pi), kd + ks)
+
+
 # --------------------------------------------------------------------------- fitted parameters
 
 def material_digest(m: Material) -> str:

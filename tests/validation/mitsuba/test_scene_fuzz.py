@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 
 from phong import loader, scene
-from phong.loader import peak_reflectance
+from phong.materials import peak_reflectance
 from phong.scene import MAX_RADIANCE
 from tests.builders import SUITE
 from tests.scene_mutations import SUITE_FILES, suite_document, suite_mutations
