@@ -9,9 +9,9 @@ Media (``[[medium]]``, the interior of a dielectric): an unknown medium or prese
 a material that is not a (thick) dielectric, a negative or huge coefficient, |g| >= 1, and a preset
 given together with its own coefficients are errors too. Bounds that keep the renderers' formulas
 finite (phong.scene: a roughness whose Phong exponent would pass MAX_EXPONENT, a field of view below
-MIN_FOV, an albedo above 1, a light whose value times the brightest material's peak reflectance
-passes MAX_RADIANCE) are errors as well. Mesh files are only checked to exist here;
-:mod:`phong.geometry` reads them.
+MIN_FOV or a spot cutoff below MIN_CUTOFF, an albedo above 1, a light whose value times the
+brightest material's peak reflectance passes MAX_RADIANCE) are errors as well. Mesh files are only
+checked to exist here; :mod:`phong.geometry` reads them.
 """
 from __future__ import annotations
 
@@ -51,6 +51,7 @@ from .scene import (
     MAX_SPP,
     MAX_SUBDIVISIONS,
     MAX_SUPERSAMPLE,
+    MIN_CUTOFF,
     MIN_FOV,
     MIN_ROUGHNESS,
     MIN_SHADOW_RESOLUTION,
@@ -519,6 +520,9 @@ def _light(r: _Reader) -> Light:
             r.fail("target", "expected a target different from the position (the spot axis has zero length)")
         intensity = r.color("intensity", required=True)
         cutoff = r.number("cutoff", required=True, lo=0.0, hi=MAX_CUTOFF, lo_open=True)
+        if cutoff < MIN_CUTOFF:
+            r.fail("cutoff", f"expected a cutoff >= {_limit(MIN_CUTOFF)} degrees (the shadow map's view of "
+                   f"tan(cutoff) in float32), got {cutoff!r}")
         beam = r.number("beam", 0.75 * cutoff, lo=0.0)
         if beam > cutoff:
             r.fail("beam", f"expected beam <= cutoff ({cutoff:g}), got {beam:g}")

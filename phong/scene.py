@@ -53,7 +53,8 @@ MAX_IOR = 10.0                  # roughplastic / dielectric ior; it must also be
 #: ior of a dielectric with an interior medium: the dipole's diffuse Fresnel reflectance F_dr (a fit
 #: for eta up to about 3) reaches 1 near 3.85, where its A = (1 + F_dr) / (1 - F_dr) has a pole
 MAX_MEDIUM_IOR = 3.0
-MAX_CUTOFF = 90.0               # degrees, spot cone half-angle; it must also be > 0
+MIN_CUTOFF = 0.01               # degrees, spot cone half-angle: its shadow map's tan(cutoff) stays inside float32
+MAX_CUTOFF = 90.0               # degrees, spot cone half-angle
 MAX_AREA_SAMPLES = 4096         # samples of one area or sphere light
 MAX_MEDIUM_COEFFICIENT = 1e9    # 1/m, sigma_a and sigma_s of a [[medium]] (a mean free path of 1 nm)
 MAX_MEDIUM_SCALE = 1e6          # [[medium]] scale of a preset; it must also be > 0

@@ -82,8 +82,9 @@ def replacement(old, numbers_only=False):
 
 @st.composite
 def suite_mutations(draw, files=tuple(SUITE_FILES), max_edits=2, numbers_only=False):
-    """(file, document, edited key paths): a suite scene with 1 to ``max_edits`` values replaced;
-    ``numbers_only``: only numeric values, by numbers (see :func:`replacement`)."""
+    """(file, document, edited key paths): a suite scene with 1 to ``max_edits`` values replaced (or,
+    one time in 8, a key removed); ``numbers_only``: only numeric values, by numbers (see
+    :func:`replacement`)."""
     file = draw(st.sampled_from(files))
     doc = copy.deepcopy(suite_document(file))
     keys = []
@@ -92,7 +93,10 @@ def suite_mutations(draw, files=tuple(SUITE_FILES), max_edits=2, numbers_only=Fa
         if not paths:
             break
         path = draw(st.sampled_from(paths))
-        get(doc, path[:-1])[path[-1]] = draw(replacement(get(doc, path), numbers_only))
+        if isinstance(path[-1], str) and draw(st.integers(0, 7)) == 0:
+            del get(doc, path[:-1])[path[-1]]      # a key left out: its default (beam = 0.75 cutoff, ...)
+        else:
+            get(doc, path[:-1])[path[-1]] = draw(replacement(get(doc, path), numbers_only))
         keys.append(path)
     return file, doc, keys
 

@@ -413,9 +413,11 @@ def test_every_suite_scene_that_loads_renders_finite(case):
 # --------------------------------------------------------------------------- the failures it found, kept
 
 def _edited(name: str, path, value):
+    """A suite scene's file and document with ``value`` at ``path`` (or, for a dict of paths, each)."""
     file = SUITE / name
     doc = copy.deepcopy(suite_document(file))
-    get(doc, path[:-1])[path[-1]] = value
+    for p, v in (value.items() if isinstance(value, dict) else [(path, value)]):
+        get(doc, p[:-1])[p[-1]] = v
     return file, doc
 
 
@@ -430,6 +432,9 @@ def _edited(name: str, path, value):
     # tan(fov / 2) of a denormal fov is 0: 1 / tan_y divided by zero in phong.camera
     ("point-roughplastic.toml", ("camera", "fov"), 5e-324, "camera.fov",
      "expected a field of view >= 0.01 degrees (tan(fov / 2) and its reciprocal in float32), got 5e-324"),
+    # a spot's shadow map of a denormal cutoff (and beam): tan(cutoff) = 0, divided by in phong.camera
+    ("spot-diffuse.toml", None, {("light", 0, "cutoff"): 5e-324, ("light", 0, "beam"): 5e-324}, "light[0].cutoff",
+     "expected a cutoff >= 0.01 degrees (the shadow map's view of tan(cutoff) in float32), got 5e-324"),
     # the dipole's F_dr reaches 1 at ior 3.848: A = (1 + F_dr) / (1 - F_dr) overflows math.exp
     ("milk-skin-area.toml", ("material", 1, "ior"), 3.9, "material[1].ior",
      "expected ior <= 3 for a dielectric with an interior medium (the dipole's diffuse Fresnel fit), got 3.9"),
@@ -456,6 +461,7 @@ def test_found_by_the_fuzz_refused_with_the_key_and_the_range(name, path, value,
     ("point-roughplastic.toml", ("material", 1, "alpha"), scene.MIN_ROUGHNESS),
     ("point-roughconductor.toml", ("material", 1, "alpha"), scene.MIN_ROUGHNESS),
     ("point-roughplastic.toml", ("camera", "fov"), scene.MIN_FOV),
+    ("spot-diffuse.toml", None, {("light", 0, "cutoff"): scene.MIN_CUTOFF, ("light", 0, "beam"): 0.0}),
     ("milk-skin-area.toml", ("material", 1, "ior"), scene.MAX_MEDIUM_IOR),
 ])
 def test_the_bounds_themselves_load_and_render_finite(name, path, value):
