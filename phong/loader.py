@@ -7,17 +7,22 @@ negative radiometric quantities, zero-length directions, an up vector parallel t
 ``beam > cutoff``, unknown material or conductor names and missing mesh files are all errors.
 Media (``[[medium]]``, the interior of a dielectric): an unknown medium or preset name, a medium on
 a material that is not a (thick) dielectric, a negative or huge coefficient, |g| >= 1, and a preset
-given together with its own coefficients are errors too. Mesh files are only checked to exist here;
-:mod:`phong.geometry` reads them.
+given together with its own coefficients are errors too. Bounds that keep the renderers' formulas
+finite (phong.scene: a roughness whose Phong exponent would pass MAX_EXPONENT, a field of view below
+MIN_FOV or a spot cutoff below MIN_CUTOFF, an albedo above 1, a light whose value times the
+brightest material's peak reflectance passes MAX_RADIANCE) are errors as well. Mesh files are only
+checked to exist here; :mod:`phong.geometry` reads them.
 """
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from .conductors import CONDUCTORS
+from .materials import peak_reflectance
 from .media import PRESETS, preset_coefficients
 from .scene import (
     BSDFS,
@@ -35,8 +40,10 @@ from .scene import (
     MAX_LENGTH,
     MAX_MAGNITUDE,
     MAX_MEDIUM_COEFFICIENT,
+    MAX_MEDIUM_IOR,
     MAX_MEDIUM_SCALE,
     MAX_PCF,
+    MAX_RADIANCE,
     MAX_REFERENCE_DEPTH,
     MAX_SHADOW_BIAS,
     MAX_SHADOW_RESOLUTION,
@@ -44,6 +51,9 @@ from .scene import (
     MAX_SPP,
     MAX_SUBDIVISIONS,
     MAX_SUPERSAMPLE,
+    MIN_CUTOFF,
+    MIN_FOV,
+    MIN_ROUGHNESS,
     MIN_SHADOW_RESOLUTION,
     MODELS,
     NORMALS,
@@ -210,8 +220,8 @@ def _num(v) -> str:
 
 
 def _limit(x: float) -> str:
-    """A limit for a message: 1e30, not Python's 1e+30."""
-    return f"{x:g}".replace("e+", "e")
+    """A limit for a message: 1e30 and 1e6, not Python's 1e+30 and 1e+06."""
+    return re.sub(r"e\+0*", "e", f"{x:g}")
 
 
 def _one_of(choices) -> str:
@@ -244,6 +254,9 @@ def _camera(r: _Reader | None, file) -> Camera:
         height=r.integer("height", Camera.height, lo=1, hi=MAX_IMAGE_SIZE),
     )
     r.done()
+    if c.fov < MIN_FOV:
+        r.fail("fov", f"expected a field of view >= {_limit(MIN_FOV)} degrees (tan(fov / 2) and its reciprocal "
+               f"in float32), got {c.fov!r}")
     view = [target - eye for target, eye in zip(c.target, c.eye, strict=True)]
     vlen = math.sqrt(sum(x * x for x in view))
     if vlen < 1e-12:
@@ -352,10 +365,10 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
         m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), specular=r.color("specular", (0.0,) * 3),
                      exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=r.color("ambient"))
     elif bsdf == "diffuse":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), ambient=r.color("ambient"))
+        m = Material(name, bsdf, diffuse=_albedo(r), ambient=r.color("ambient"))
     elif bsdf == "roughplastic":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3),
-                     alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
+        m = Material(name, bsdf, diffuse=_albedo(r),
+                     alpha=_roughness(r),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
                      ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=r.color("ambient"))
     else:
@@ -371,11 +384,32 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
         if conductor is not None and conductor not in CONDUCTORS:
             r.fail("conductor", f"unknown conductor {conductor!r}; expected one of {', '.join(sorted(CONDUCTORS))}")
         m = Material(name, bsdf, diffuse=(0.0,) * 3,
-                     alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
+                     alpha=_roughness(r),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
                      conductor=conductor, eta=eta, k=k, ambient=r.color("ambient"))
     r.done()
     return m
+
+
+def _albedo(r: _Reader) -> Color:
+    """The ``diffuse`` of a diffuse or roughplastic material: an albedo, each channel in [0, 1] (Mitsuba's
+    plugins refuse a reflectance above 1; a phong material's kd may pass it, as the classic model's do)."""
+    c = r.color("diffuse", (0.5,) * 3)
+    for i, x in enumerate(c):
+        if x > 1.0:
+            r.fail(f"diffuse[{i}]" if isinstance(r.table.get("diffuse"), list) else "diffuse",
+                   f"expected an albedo in [0, 1], got {x!r}")
+    return c
+
+
+def _roughness(r: _Reader) -> float:
+    """A microfacet roughness ``alpha`` in [MIN_ROUGHNESS, 1]: below, its Phong exponent 2 / a^2 - 2
+    would pass MAX_EXPONENT (and a^2 underflow to 0 for a denormal a)."""
+    a = r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True)
+    if a < MIN_ROUGHNESS:
+        r.fail("alpha", f"expected a roughness in [{_limit(MIN_ROUGHNESS)}, 1] (its Phong exponent 2 / a^2 - 2 at "
+               f"most {_limit(MAX_EXPONENT)}), got {a!r}")
+    return a
 
 
 def _dielectric(r: _Reader, name: str, bsdf: str, media: dict[str, Medium]) -> Material:
@@ -390,9 +424,12 @@ def _dielectric(r: _Reader, name: str, bsdf: str, media: dict[str, Medium]) -> M
         if medium not in media:
             r.fail("interior", f"unknown medium {medium!r}; defined: {', '.join(media) or 'none'}")
         interior = media[medium]
+        if ior > MAX_MEDIUM_IOR:
+            r.fail("ior", f"expected ior <= {_limit(MAX_MEDIUM_IOR)} for a dielectric with an interior medium "
+                   f"(the dipole's diffuse Fresnel fit), got {ior!r}")
     kw = dict(diffuse=(0.0,) * 3, ior=ior, interior=interior, ambient=r.color("ambient"))
     if bsdf == "roughdielectric":
-        kw.update(alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
+        kw.update(alpha=_roughness(r),
                   distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS))
     return Material(name, bsdf, **kw)
 
@@ -483,6 +520,9 @@ def _light(r: _Reader) -> Light:
             r.fail("target", "expected a target different from the position (the spot axis has zero length)")
         intensity = r.color("intensity", required=True)
         cutoff = r.number("cutoff", required=True, lo=0.0, hi=MAX_CUTOFF, lo_open=True)
+        if cutoff < MIN_CUTOFF:
+            r.fail("cutoff", f"expected a cutoff >= {_limit(MIN_CUTOFF)} degrees (the shadow map's view of "
+                   f"tan(cutoff) in float32), got {cutoff!r}")
         beam = r.number("beam", 0.75 * cutoff, lo=0.0)
         if beam > cutoff:
             r.fail("beam", f"expected beam <= cutoff ({cutoff:g}), got {beam:g}")
@@ -527,6 +567,23 @@ def _check_lengths(scene: Scene, file) -> None:
                 check(f"light[{i}].{name}", getattr(light, name))
 
 
+def _check_radiance(scene: Scene, file) -> None:
+    """Each light's largest value (pi L for radiances) times the largest peak reflectance of a material
+    in use at most MAX_RADIANCE, naming the light's key (the product overflows, not either factor)."""
+    used = {o.material for o in scene.objects}
+    peak, name = max((peak_reflectance(m), m.name) for m in scene.materials if m.name in used)
+    emitters = [(f"light[{i}]", light) for i, light in enumerate(scene.lights)]
+    emitters += [("ambient", scene.ambient)] if scene.ambient is not None else []
+    for where, light in emitters:
+        key = next(k for k in ("intensity", "irradiance", "radiance") if hasattr(light, k))
+        value = max(getattr(light, key))
+        limit = MAX_RADIANCE / peak / (math.pi if key == "radiance" else 1.0)
+        if value > limit:
+            raise SceneError(file, f"{where}.{key}", f"expected at most {limit:.3g} with material {name!r} (its peak "
+                             f"reflectance {peak:.3g}/sr times this stays within {_limit(MAX_RADIANCE)} W/m^2/sr, "
+                             f"whose square float32 holds), got {value:g}")
+
+
 def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     """Build a Scene from an already-parsed TOML document (``file`` is only used in messages)."""
     r = _Reader(file, data, "")
@@ -566,6 +623,7 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
                   objects=objects, lights=lights, ambient=ambient, render=render, reference=reference,
                   effects=effects, shadows=shadows, path=Path(file) if file else None, media=tuple(media.values()))
     _check_lengths(scene, file)
+    _check_radiance(scene, file)
     return scene
 
 

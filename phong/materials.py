@@ -108,7 +108,11 @@ class PhongParams:
 
 
 def roughness_to_exponent(a: float) -> float:
-    """alpha = 2 / a^2 - 2 (Walter et al. 2007, Beckmann roughness a in (0, 1])."""
+    """alpha = 2 / a^2 - 2 (Walter et al. 2007, Beckmann roughness a in (0, 1]), at most MAX_EXPONENT:
+    the loader admits a >= MIN_ROUGHNESS, where it is below; a smaller a (a Material made in code)
+    gets MAX_EXPONENT, never a division by an a^2 that underflowed to 0."""
+    if not a * a > 2.0 / (MAX_EXPONENT + 2.0):
+        return MAX_EXPONENT
     return max(0.0, 2.0 / (a * a) - 2.0)
 
 
@@ -191,6 +195,16 @@ def phong_params(m: Material) -> PhongParams:
     return with_ambient(m, kd, ks, alpha)
 
 
+def peak_reflectance(m: Material) -> float:
+    """An upper bound, 1/sr, of what the material's mapped Phong terms (:func:`phong_params`) reflect of an
+    irradiance of 1 in any model: kd / pi + ks (alpha + 2) / (2 pi) (the normalized lobes) or kd + ks
+    (the classic ones), the largest channel; ka, which an ambient light sees, counts as kd."""
+    p = phong_params(m)
+    kd = max(max(p.kd), max(p.ka))
+    ks = max(p.ks)
+    return max(kd / math.pi + ks * (p.alpha + 2.0) / (2.0 * math.pi), kd + ks)
+
+
 # --------------------------------------------------------------------------- fitted parameters
 
 def material_digest(m: Material) -> str:
@@ -234,6 +248,8 @@ class FittedTable:
             doc = json.loads(text, parse_constant=lambda c: float("nan"))
         except ValueError as e:
             raise SceneError(path, "", f"invalid JSON: {e}") from None
+        except RecursionError:
+            raise SceneError(path, "", "invalid JSON: arrays or objects nested too deeply") from None
         return cls(_check_table(doc, path), path)
 
     def as_dict(self) -> dict:
