@@ -17,6 +17,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from . import spectra
 from .conductors import CONDUCTORS
 from .media import PRESETS, preset_coefficients
 from .scene import (
@@ -70,6 +71,7 @@ from .scene import (
     SpotLight,
     Transform,
 )
+from .spectra import SpectralColor
 
 
 class _Reader:
@@ -161,10 +163,13 @@ class _Reader:
             out = tuple(x / length for x in out)
         return out
 
-    def color(self, k, default=None, *, required=False) -> Color:
+    def color(self, k, default=None, *, required=False, spectrum: str | None = None) -> Color:
+        """A colour: a number (grey), [r, g, b], or, where ``spectrum`` names the kind ("emission" or
+        "reflectance"), a spectrum table (phong.spectra): its RGB, carrying the spectrum."""
+        expected = "a non-negative number or [r, g, b]" + (" or a spectrum table" if spectrum else "")
         if k not in self.table:
             if required:
-                self.fail(k, "missing; expected a non-negative number or [r, g, b]")
+                self.fail(k, f"missing; expected {expected}")
             self.used.add(k)
             return default
         v = self.raw(k)
@@ -173,7 +178,9 @@ class _Reader:
             return (x, x, x)
         if isinstance(v, list) and len(v) == 3:
             return tuple(_check_number(self, f"{k}[{i}]", x, 0.0, None, False) for i, x in enumerate(v))
-        self.fail(k, f"expected a non-negative number or [r, g, b], got {_kind(v)}")
+        if isinstance(v, dict) and spectrum:
+            return _spectrum(_Reader(self.file, v, self.key(k)), spectrum)
+        self.fail(k, f"expected {expected}, got {_kind(v)}")
 
     def sub(self, k) -> "_Reader | None":
         if k not in self.table:
@@ -231,6 +238,44 @@ def _check_number(r: _Reader, k, v, lo, hi, lo_open) -> float:
     if hi is not None and v > hi:
         r.fail(k, f"expected a number <= {hi:g}, got {v:g}")
     return v
+
+
+def _spectrum(r: _Reader, kind: str) -> SpectralColor:
+    """``{ spectrum = NAME, scale = s }`` (colour-science's name) or ``{ nm = [..], values = [..], scale = s }``."""
+    scale = r.number("scale", 1.0, lo=0.0)
+    if r.has("spectrum"):
+        for k in ("nm", "values"):
+            if r.has(k):
+                r.fail(k, "give either spectrum (a name) or nm and values (a table), not both")
+        name = r.string("spectrum")
+        try:
+            s = spectra.named(name, scale)
+        except KeyError:
+            near = spectra.close_names(name)
+            r.fail("spectrum", f"unknown spectrum {name!r}" + (f"; did you mean {', '.join(map(repr, near))}?" if near
+                               else "; expected a colour-science illuminant (D65, A, FL11, LED-B1, ...) or "
+                                    '"ColorChecker N Ohta: dark skin"'))
+    elif r.has("nm") or r.has("values"):
+        nm, values = (_numbers(r, k) for k in ("nm", "values"))
+        try:
+            s = spectra.tabulated(nm, values, kind, scale)
+        except ValueError as e:
+            r.fail("values" if str(e).startswith("expected values") else "nm", str(e))
+    else:
+        r.fail("", "expected a spectrum: { spectrum = NAME } or { nm = [...], values = [...] }")
+    r.done()
+    if s.kind != kind:
+        r.fail("spectrum", f"{s.name!r} is {'a reflectance' if s.kind == 'reflectance' else 'an emission'} "
+               f"spectrum; expected {'a reflectance' if kind == 'reflectance' else 'an emission'}")
+    return SpectralColor(s.rgb, s)
+
+
+def _numbers(r: _Reader, k: str) -> list[float]:
+    v = r.raw(k)
+    if not isinstance(v, list):
+        r.fail(k, f"missing; expected a list of numbers, got {_kind(v)}" if v is None
+               else f"expected a list of numbers, got {_kind(v)}")
+    return [_check_number(r, f"{k}[{i}]", x, None, None, False) for i, x in enumerate(v)]
 
 
 def _camera(r: _Reader | None, file) -> Camera:
@@ -349,18 +394,19 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
     if bsdf in DIELECTRICS:
         m = _dielectric(r, name, bsdf, media)
     elif bsdf == "phong":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), specular=r.color("specular", (0.0,) * 3),
-                     exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=r.color("ambient"))
+        m = Material(name, bsdf, diffuse=_reflectance(r, "diffuse", (0.5,) * 3),
+                     specular=_reflectance(r, "specular", (0.0,) * 3),
+                     exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=_reflectance(r, "ambient"))
     elif bsdf == "diffuse":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), ambient=r.color("ambient"))
+        m = Material(name, bsdf, diffuse=_reflectance(r, "diffuse", (0.5,) * 3), ambient=_reflectance(r, "ambient"))
     elif bsdf == "roughplastic":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3),
+        m = Material(name, bsdf, diffuse=_reflectance(r, "diffuse", (0.5,) * 3),
                      alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
-                     ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=r.color("ambient"))
+                     ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=_reflectance(r, "ambient"))
     else:
         conductor = r.string("conductor", None)
-        eta, k = r.color("eta"), r.color("k")
+        eta, k = _reflectance(r, "eta"), _reflectance(r, "k")
         if conductor is not None and (eta is not None or k is not None):
             r.fail("conductor", "give either conductor or eta and k, not both")
         if conductor is None and (eta is None or k is None):
@@ -373,7 +419,7 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
         m = Material(name, bsdf, diffuse=(0.0,) * 3,
                      alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
-                     conductor=conductor, eta=eta, k=k, ambient=r.color("ambient"))
+                     conductor=conductor, eta=eta, k=k, ambient=_reflectance(r, "ambient"))
     r.done()
     return m
 
@@ -390,11 +436,21 @@ def _dielectric(r: _Reader, name: str, bsdf: str, media: dict[str, Medium]) -> M
         if medium not in media:
             r.fail("interior", f"unknown medium {medium!r}; defined: {', '.join(media) or 'none'}")
         interior = media[medium]
-    kw = dict(diffuse=(0.0,) * 3, ior=ior, interior=interior, ambient=r.color("ambient"))
+    kw = dict(diffuse=(0.0,) * 3, ior=ior, interior=interior, ambient=_reflectance(r, "ambient"))
     if bsdf == "roughdielectric":
         kw.update(alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
                   distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS))
     return Material(name, bsdf, **kw)
+
+
+def _reflectance(r: _Reader, k: str, default=None) -> Color:
+    """A material's colour: a number, [r, g, b] or a reflectance spectrum."""
+    return r.color(k, default, spectrum="reflectance")
+
+
+def _emission(r: _Reader, k: str) -> Color:
+    """A light's colour (required): a number, [r, g, b] or an emission spectrum."""
+    return r.color(k, required=True, spectrum="emission")
 
 
 def _transform(r: _Reader | None) -> Transform:
@@ -472,16 +528,16 @@ def _light(r: _Reader) -> Light:
     kind = r.string("type", required=True, choices=("point", "directional", "spot", "area", "sphere"))
     if kind == "sphere":
         light = SphereLight(r.vector("center", required=True), r.number("radius", required=True, lo=0.0, lo_open=True),
-                            r.color("radiance", required=True), r.integer("samples", 16, lo=1, hi=MAX_AREA_SAMPLES))
+                            _emission(r, "radiance"), r.integer("samples", 16, lo=1, hi=MAX_AREA_SAMPLES))
     elif kind == "point":
-        light = PointLight(r.vector("position", required=True), r.color("intensity", required=True))
+        light = PointLight(r.vector("position", required=True), _emission(r, "intensity"))
     elif kind == "directional":
-        light = DirectionalLight(r.vector("direction", required=True, unit=True), r.color("irradiance", required=True))
+        light = DirectionalLight(r.vector("direction", required=True, unit=True), _emission(r, "irradiance"))
     elif kind == "spot":
         position, target = r.vector("position", required=True), r.vector("target", required=True)
         if math.dist(position, target) < 1e-12:
             r.fail("target", "expected a target different from the position (the spot axis has zero length)")
-        intensity = r.color("intensity", required=True)
+        intensity = _emission(r, "intensity")
         cutoff = r.number("cutoff", required=True, lo=0.0, hi=MAX_CUTOFF, lo_open=True)
         beam = r.number("beam", 0.75 * cutoff, lo=0.0)
         if beam > cutoff:
@@ -491,7 +547,7 @@ def _light(r: _Reader) -> Light:
         shape = r.string("shape", "rectangle", choices=("rectangle", "disk"))
         center = r.vector("center", required=True)
         normal = r.vector("normal", required=True, unit=True)
-        radiance = r.color("radiance", required=True)
+        radiance = _emission(r, "radiance")
         samples = r.integer("samples", 16, lo=1, hi=MAX_AREA_SAMPLES)
         if shape == "rectangle":
             if r.has("radius"):
@@ -559,7 +615,7 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     ambient = None
     ar = r.sub("ambient")
     if ar is not None:
-        ambient = Ambient(ar.color("radiance", required=True))
+        ambient = Ambient(_emission(ar, "radiance"))
         ar.done()
     r.done()
     scene = Scene(name=name, description=description, camera=camera, materials=tuple(materials.values()),

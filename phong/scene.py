@@ -277,6 +277,13 @@ class Scene:
     path: Path | None = None
     media: tuple[Medium, ...] = ()
 
+    @property
+    def spectral(self) -> bool:
+        """Whether any colour of the scene stands for a spectrum (phong.spectra): its truth is spectral."""
+        colours = [getattr(x, k, None) for x in (*self.materials, *self.lights, self.ambient)
+                   for k in ("diffuse", "specular", "ambient", "eta", "k", "intensity", "irradiance", "radiance")]
+        return any(getattr(c, "spectrum", None) is not None for c in colours)
+
     def material(self, name: str) -> Material:
         for m in self.materials:
             if m.name == name:
