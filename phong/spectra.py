@@ -30,7 +30,8 @@ upsampling (Jakob and Hanika 2019): an RGB reflectance becomes the smooth spectr
 that RGB under D65. Under any other light the per-channel product is an approximation, the
 ``rgb_transport`` rung of the ladder measures it. A conductor's ``eta`` and ``k`` take the
 reflectance formula too (a weighted mean per channel; an approximation of its own, on the RGB
-side only).
+side only). A colour outside the sRGB gamut has a channel below 0: it is clipped to 0 (on the
+truth's side too, validation.mitsuba.reference), one more loss of RGB that the rung counts.
 
 :func:`metamer` builds a reflectance that looks the same as another under one light and
 different under another (patch + a spectrum of the observer's null space under that light).
@@ -120,9 +121,10 @@ def xyz(values: np.ndarray, kind: str) -> np.ndarray:
 
 
 def rgb(values: np.ndarray, kind: str) -> tuple[float, float, float]:
-    """Linear sRGB of a spectrum on NM (module docstring): M xyz(values, kind)."""
+    """Linear sRGB of a spectrum on NM (module docstring): M xyz(values, kind), a channel below 0 (a
+    colour outside the sRGB gamut) clipped to 0."""
     m = np.asarray(colour.models.RGB_COLOURSPACE_sRGB.matrix_XYZ_to_RGB, dtype=np.float64)
-    return tuple(float(x) for x in m @ xyz(values, kind))
+    return tuple(max(0.0, float(x)) for x in m @ xyz(values, kind))
 
 
 # --------------------------------------------------------------------------- named and tabulated spectra

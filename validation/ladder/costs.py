@@ -125,9 +125,12 @@ def _native_costs(scene, renderer, effects, truth, k, settings, progress, frame_
 
 #: effect -> (the render without it, the renders it is measured against in order of preference, "without" text)
 MITSUBA_EFFECTS = {
-    "indirect": ("direct", ("no_media", "no_transmission", "truth"), "Mitsuba direct instead of path"),
-    "transmission": ("no_transmission", ("truth",), "Mitsuba with clear dielectrics as their opaque Phong"),
-    "subsurface": ("no_media", ("no_transmission", "truth"), "Mitsuba with media as their opaque approximation"),
+    "indirect": ("direct", ("no_media", "no_transmission", "rgb_transport", "truth"),
+                 "Mitsuba direct instead of path"),
+    "transmission": ("no_transmission", ("rgb_transport", "truth"),
+                     "Mitsuba with clear dielectrics as their opaque Phong"),
+    "subsurface": ("no_media", ("no_transmission", "rgb_transport", "truth"),
+                   "Mitsuba with media as their opaque approximation"),
 }
 
 

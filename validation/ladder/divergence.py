@@ -6,7 +6,9 @@ own: against its base (the step's own gap) and against the truth (the gap so far
 | step    | render                                                        | changes from its base   |
 |---------|---------------------------------------------------------------|-------------------------|
 | 1       | Mitsuba, the scene's BSDFs (the truth): ``volpath`` for media, | -                       |
-|         | ``path`` for transmission or indirect light, else ``direct``   |                         |
+|         | ``path`` for transmission or indirect light, else ``direct``;  |                         |
+|         | spectral (``llvm_ad_spectral``) when a colour is a spectrum    |                         |
+| 1r      | Mitsuba RGB, every spectrum as its RGB (spectral scenes only)  | the per-channel product |
 | 1a      | Mitsuba, transmissive materials as their opaque Phong (if any) | transmission off        |
 | 1b      | Mitsuba, media as their opaque approximation (if any; base 1a, | subsurface off          |
 |         | else 1)                                                        |                         |
@@ -24,6 +26,11 @@ own: against its base (the step's own gap) and against the truth (the gap so far
 
 The ambient row's Mitsuba side: the scene with its lights removed, ``direct``, the scene's BSDFs;
 its gap is the occlusion and the glossy reflection of the environment that ka La leaves out.
+
+Rung 1r (``rgb_transport``) is the truth's very scene in the RGB variant, every spectrum replaced
+by the RGB it stands for (phong.spectra): light times reflectance per channel instead of per
+wavelength, the lecture's product of colours; its gap is metamerism (zero for a D65 light, which is
+RGB white), and the rungs below it render in RGB as before.
 
 Rungs 1a and 1b are the scene with ``[effects] transmission = false`` and then ``subsurface =
 false`` (dataclasses.replace): Mitsuba draws the same opaque stand-ins as the native renderer
@@ -121,6 +128,8 @@ __all__ = ["LadderSettings", "Render", "Rung", "AgreementCheck", "Ladder", "ladd
 #: (step, rung id, title, what changes, what the gap is)
 STEPS = (
     ("1", "truth", "Mitsuba, the scene's BSDFs", "-", "the truth"),
+    ("1r", "rgb_transport", "Mitsuba RGB, every spectrum as its RGB", "spectra -> RGB",
+     "the per-channel product of RGB colours against light times reflectance per wavelength (metamerism)"),
     ("1a", "no_transmission", "Mitsuba, transmissive materials as their opaque Phong", "transmission off",
      "light through glass and water: refraction, caustics, what lies behind (native: kd = 0, ks = F0)"),
     ("1b", "no_media", "Mitsuba, media as their opaque approximation", "subsurface off",
@@ -141,7 +150,8 @@ STEPS = (
     ("8", "native_blinn", "native, Phong shading, Blinn-Phong model", "the lobe: Phong -> Blinn-Phong",
      "the normalized half-vector lobe most engines ship instead of the mirror lobe"),
 )
-BASES = {"truth": None, "no_transmission": "truth", "no_media": "no_transmission", "direct": "no_media",
+BASES = {"truth": None, "rgb_transport": "truth", "no_transmission": "rgb_transport",
+         "no_media": "no_transmission", "direct": "no_media",
          "fitted_brdf": "direct", "phong_brdf": "direct", "native_phong": "phong_brdf",
          "native_gouraud": "native_phong", "native_flat": "native_gouraud", "native_classic": "native_phong",
          "native_blinn": "native_phong"}
@@ -455,12 +465,18 @@ def _fit_meta(scene: Scene, fits: dict) -> dict:
 
 def references(scene: Scene, effects: phong_effects.Effects, settings: LadderSettings, progress,
                fits: dict | None = None) -> dict[str, Render]:
-    """Steps 1-3 (1a, 1b when the scene calls for them, 2a) and the ambient row's Mitsuba renders
-    (step 2 is the rung before it when that is already direct; 2a is step 3 when every fit recovers
-    the mapping). ``fits``: scene_fits(scene, settings)."""
+    """Steps 1-3 (1r for a spectral scene, 1a, 1b when the scene calls for them, 2a) and the ambient
+    row's Mitsuba renders (step 2 is the rung before it when that is already direct; 2a is step 3 when every fit
+    recovers the mapping). ``fits``: scene_fits(scene, settings)."""
     spp = settings.spp_for(scene)
     fits = scene_fits(scene, settings) if fits is None else fits
-    out = {"truth": _reference(scene, "truth", "1 · Mitsuba, the scene's BSDFs (truth)", settings, spp, progress)}
+    if scene.spectral:
+        out = {"truth": _reference(scene, "truth", "1 · Mitsuba spectral, the scene's BSDFs and spectra (truth)",
+                                   settings, spp, progress, spectral=True),
+               "rgb_transport": _reference(scene, "rgb_transport", "1r · Mitsuba RGB, spectra as their RGB",
+                                           settings, spp, progress)}
+    else:
+        out = {"truth": _reference(scene, "truth", "1 · Mitsuba, the scene's BSDFs (truth)", settings, spp, progress)}
     dropped = []
     for name, rid, label in (("transmission", "no_transmission", "1a · Mitsuba, transmission off (opaque Phong)"),
                              ("subsurface", "no_media", "1b · Mitsuba, subsurface off (opaque R_d)")):
@@ -644,7 +660,7 @@ def _render_steps(scene: Scene, effects: phong_effects.Effects) -> int:
     """How many progress steps ladder() reports: references, native renders, cost runs."""
     dropped = [n for n in ("transmission", "subsurface") if getattr(effects, n)]
     drawable = opaque(scene, *dropped) if dropped else scene
-    refs = (3 + len(dropped) + (choose_integrator(drawable)[0] != "direct") + bool(effects.ambient))
+    refs = (3 + scene.spectral + len(dropped) + (choose_integrator(drawable)[0] != "direct") + bool(effects.ambient))
     own = default_render(scene) == "native_default"
     return refs + len(NATIVE_RUNGS) + own + costs.render_count(effects)
 

@@ -25,7 +25,11 @@ below ~1e-3 of the mean (float32 accumulation in the film); the agreement test a
 tolerance for that.
 
 Variant: ``llvm_ad_rgb`` by default; ``cuda_ad_rgb`` when asked for and available; ``scalar_rgb``
-only as a fallback, with a warning that says why (validation/mitsuba/variant.py).
+only as a fallback, with a warning that says why (validation/mitsuba/variant.py). ``spectral=True``
+renders in the spectral twin (``llvm_ad_spectral``), every colour that stands for a spectrum as that
+spectrum, the film in linear sRGB: there the moment integrator converts each sample's spectrum
+at its wavelengths to sRGB as the film does (L / pdf of the wavelengths -> XYZ -> sRGB) before
+squaring it, and a pixel mean outside the sRGB gamut (a negative channel) is clipped to 0.
 
 Cache: the ``references`` cache of validation.store (``$PHONG_CACHE/references/<key>.npz``), the
 key a SHA-256 of everything that changes the image: the Mitsuba scene description (camera, the mesh
@@ -142,10 +146,52 @@ def _define_integrator():
     return RGBMoment
 
 
+def _define_spectral_integrator():
+
+    def _wavelength_weight(wavelengths):
+        """1 / pdf of the sensor's wavelength sample (sample_rgb_spectrum): the weight the film gives
+        each sample's spectrum (the ray weight the integrator does not see)."""
+        pdf = mi.pdf_rgb_spectrum(wavelengths)
+        return dr.select(pdf > 0, dr.rcp(pdf), 0.0)
+
+    class SpectralMoment(mi.SamplingIntegrator):
+        """A spectral variant's ``rgb_moment``: each sample's spectral radiance L at its wavelengths
+        as linear sRGB c (the film's own conversion, L / pdf -> XYZ -> sRGB), and c^2 per channel as
+        the AOVs m2.R/G/B; the film averages L into the same c."""
+
+        def __init__(self, props):
+            mi.SamplingIntegrator.__init__(self, props)
+            self.nested = props.get("nested")
+            if self.nested is None:
+                raise ValueError("rgb_moment: needs a nested integrator")
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            L, valid, aovs = self.nested.sample(scene, sampler, ray, medium, active)
+            c = mi.spectrum_to_srgb(L * _wavelength_weight(ray.wavelengths), ray.wavelengths, active)
+            return L, valid, [c[0] * c[0], c[1] * c[1], c[2] * c[2]] + list(aovs)
+
+        def aov_names(self):
+            return ["m2.R", "m2.G", "m2.B"] + list(self.nested.aov_names())
+
+        def traverse(self, callback):
+            callback.put("nested", self.nested, mi.ParamFlags.NonDifferentiable)
+
+        def to_string(self):
+            return f"SpectralMoment[nested = {self.nested}]"
+
+    return SpectralMoment
+
+
+def _clip_gamut(m1: np.ndarray) -> np.ndarray:
+    """A spectral mean outside the sRGB gamut (a channel below 0) clipped to it, as phong.spectra
+    clips the RGB of a spectrum."""
+    return np.maximum(m1, 0.0)
+
+
 def _register_integrator():
     v = mi.variant()
     if v not in _integrators:
-        cls = _define_integrator()
+        cls = _define_spectral_integrator() if mi.is_spectral else _define_integrator()
         mi.register_integrator("rgb_moment", lambda props: cls(props))
         _integrators[v] = cls
 
@@ -156,8 +202,11 @@ def _versions() -> dict:
     return {"mitsuba": mi.__version__, "drjit": dr.__version__}
 
 
-def _code_digest() -> str:
-    """The source of the BSDF plugins and of the moment integrator: a change re-renders."""
+def _code_digest(variant: str = "") -> str:
+    """The source of the BSDF plugins and of the moment integrator (the spectral one in a spectral
+    variant): a change re-renders."""
+    if "spectral" in variant:
+        return source_digest(bsdf, _define_spectral_integrator, _clip_gamut)
     return source_digest(bsdf, _define_integrator)
 
 
@@ -165,7 +214,7 @@ def cache_key(scene: Scene, spec: dict, spp: int, seed: int, passes: int, varian
     """The SHA-256 of everything that changes the reference image (see the module docstring)."""
     meshes = sorted(str(o.file) for o in scene.objects if o.shape == "mesh" and o.file is not None)
     return digest({"format": FORMAT, "spec": digest(spec), "spp": int(spp), "seed": int(seed),
-                   "passes": int(passes), "variant": variant, "versions": _versions(), "code": _code_digest(),
+                   "passes": int(passes), "variant": variant, "versions": _versions(), "code": _code_digest(variant),
                    "mesh_files": [file_digest(p) for p in meshes]})
 
 
@@ -228,7 +277,7 @@ def _render_moments(mscene, layout: list[int], seed: int, progress) -> tuple[np.
 def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, integrator: str | None = None,
                      max_depth: int | None = None, materials: str = "scene", backend: str | None = None,
                      cache: bool = True, progress: bool | Callable | object = False,
-                     width: int | None = None, height: int | None = None) -> Reference:
+                     width: int | None = None, height: int | None = None, spectral: bool = False) -> Reference:
     """Render (or load from the cache) the Mitsuba reference of ``scene``.
 
     spp: samples per pixel (default: the scene's ``[reference] spp``). seed: the base seed.
@@ -237,16 +286,18 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
     backend: None / "llvm" / "cuda" or a Mitsuba *_rgb variant (validation.mitsuba.variant).
     cache: read and write ``$PHONG_CACHE``. progress: False, True (a rich bar on stderr), a
     ``rich.progress.Progress`` to add a task to, or a callable ``(done_spp, total_spp)``.
-    width / height: override the camera's image size.
+    width / height: override the camera's image size. spectral: render in the spectral twin of the
+    variant (``llvm_ad_spectral``) with every colour that stands for a spectrum as that spectrum (the
+    film in linear sRGB): a spectral scene's truth.
     Raises ReferenceError when Mitsuba fails or returns NaN / Inf.
     """
     spp = int(spp if spp is not None else scene.reference.spp)
     if spp < 2:
         raise ValueError(f"spp: expected at least 2 (a variance needs two samples), got {spp}")
-    choice = mitsuba_variant.use_variant(backend)
+    choice = mitsuba_variant.use_variant(backend, spectral=spectral)
     _register_integrator()
     spec = mitsuba_scene.scene_spec(scene, integrator=integrator, max_depth=max_depth, materials=materials, spp=spp,
-                                     seed=seed, width=width, height=height)
+                                     seed=seed, width=width, height=height, spectral=spectral)
     W, H = spec["sensor"]["film"]["width"], spec["sensor"]["film"]["height"]
     layout = pass_layout(W, H, spp)
     key = cache_key(scene, spec, spp, seed, len(layout), choice.variant)
@@ -293,6 +344,8 @@ def _render(scene: Scene, spec: dict, layout: list[int], spp: int, seed: int, ma
         raise ReferenceError(f"{scene.name}: Mitsuba failed: {type(e).__name__}: {e}") from e
     seconds = time.perf_counter() - t0
     var = np.maximum(M2 - M1 * M1, 0.0) * (spp / (spp - 1))
+    if "spectral" in choice.variant:
+        M1 = _clip_gamut(M1)
     stderr = np.sqrt(var / spp)
     bad = ~(np.isfinite(M1) & np.isfinite(stderr))
     if bad.any():

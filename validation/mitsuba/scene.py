@@ -103,6 +103,15 @@ def _rgb(c) -> dict:
     return {"type": "rgb", "value": [float(x) for x in c]}
 
 
+def _color(c, spectral: bool = False) -> dict:
+    """A colour for Mitsuba: its spectrum (nm, value pairs, phong.spectra's 1 nm table) in a spectral
+    variant when it stands for one, else its RGB (in a spectral variant Mitsuba upsamples an RGB)."""
+    s = getattr(c, "spectrum", None)
+    if spectral and s is not None:
+        return {"type": "spectrum", "value": s.pairs()}
+    return _rgb(c)
+
+
 def _transmissive_objects(scene: Scene) -> int:
     return sum(scene.material(o.material).transmissive for o in scene.objects)
 
@@ -162,7 +171,7 @@ def _simulated(m: Material, effects: phong_effects.Effects | None) -> bool:
 
 
 def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
-              effects: phong_effects.Effects | None = None) -> dict:
+              effects: phong_effects.Effects | None = None, spectral: bool = False) -> dict:
     """The Mitsuba BSDF dict of a material (see the module table); a dielectric whose effect is off
     in ``effects`` is its opaque stand-in."""
     if materials not in MATERIAL_MODES:
@@ -178,17 +187,17 @@ def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
         plugin = "blinnphong" if materials == "blinnphong" else "phong"
         return {"type": plugin, "diffuse": list(p.kd), "specular": list(ks), "exponent": p.alpha}
     if m.bsdf == "diffuse":
-        return {"type": "diffuse", "reflectance": _rgb(m.diffuse)}
+        return {"type": "diffuse", "reflectance": _color(m.diffuse, spectral)}
     if m.bsdf == "roughplastic":
         return {"type": "roughplastic", "distribution": m.distribution, "alpha": float(m.alpha),
-                "int_ior": float(m.ior), "ext_ior": 1.0, "diffuse_reflectance": _rgb(m.diffuse)}
+                "int_ior": float(m.ior), "ext_ior": 1.0, "diffuse_reflectance": _color(m.diffuse, spectral)}
     if m.bsdf == "roughconductor":
         d = {"type": "roughconductor", "distribution": m.distribution, "alpha": float(m.alpha)}
         if m.conductor is not None:
             d["material"] = m.conductor
         else:
             eta, k = conductor_ior(m)
-            d["eta"], d["k"] = _rgb(eta), _rgb(k)
+            d["eta"], d["k"] = _color(eta, spectral), _color(k, spectral)
         return d
     raise MitsubaSceneError(f"material {m.name!r}: unknown bsdf {m.bsdf!r}")
 
@@ -220,24 +229,26 @@ def _frame_matrix(center, normal, sx: float, sy: float) -> list[list[float]]:
     return m.tolist()
 
 
-def light_spec(light) -> dict:
-    """The Mitsuba emitter (or emitting shape) dict of a light (see the module table)."""
+def light_spec(light, spectral: bool = False) -> dict:
+    """The Mitsuba emitter (or emitting shape) dict of a light (see the module table); ``spectral``: its
+    spectrum, if it has one (a spectral variant)."""
     if isinstance(light, PointLight):
-        return {"type": "point", "position": [float(x) for x in light.position], "intensity": _rgb(light.intensity)}
+        return {"type": "point", "position": [float(x) for x in light.position],
+                "intensity": _color(light.intensity, spectral)}
     if isinstance(light, SpotLight):
         axis = np.subtract(light.target, light.position)
-        return {"type": "spot", "intensity": _rgb(light.intensity), "cutoff_angle": float(light.cutoff),
+        return {"type": "spot", "intensity": _color(light.intensity, spectral), "cutoff_angle": float(light.cutoff),
                 "beam_width": float(light.beam),
                 "to_world": {"look_at": {"origin": list(map(float, light.position)),
                                          "target": list(map(float, light.target)),
                                          "up": _any_perpendicular(axis)}}}
     if isinstance(light, DirectionalLight):
         return {"type": "directional", "direction": [float(x) for x in light.direction],
-                "irradiance": _rgb(light.irradiance)}
+                "irradiance": _color(light.irradiance, spectral)}
     if isinstance(light, SphereLight):
         return {"type": "sphere", "center": [float(x) for x in light.center], "radius": float(light.radius),
                 "bsdf": {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))},
-                "emitter": {"type": "area", "radiance": _rgb(light.radiance)}}
+                "emitter": {"type": "area", "radiance": _color(light.radiance, spectral)}}
     if isinstance(light, AreaLight):
         if light.shape == "rectangle":
             shape, matrix = "rectangle", _frame_matrix(light.center, light.normal, light.size[0] / 2, light.size[1] / 2)
@@ -245,7 +256,7 @@ def light_spec(light) -> dict:
             shape, matrix = "disk", _frame_matrix(light.center, light.normal, light.radius, light.radius)
         return {"type": shape, "to_world": {"matrix": matrix},
                 "bsdf": {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))},
-                "emitter": {"type": "area", "radiance": _rgb(light.radiance)}}
+                "emitter": {"type": "area", "radiance": _color(light.radiance, spectral)}}
     raise MitsubaSceneError(f"unknown light {light!r}")
 
 
@@ -259,8 +270,9 @@ def _far_clip(scene: Scene, geo) -> float:
 
 def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | None = None,
                materials: str = "scene", spp: int = 64, seed: int = 0,
-               width: int | None = None, height: int | None = None) -> dict:
+               width: int | None = None, height: int | None = None, spectral: bool = False) -> dict:
     """A plain description of the Mitsuba scene (no Mitsuba objects; hashable by validation.store.digest).
+    ``spectral``: every colour that stands for a spectrum as that spectrum (for a spectral variant).
 
     Meshes are ``{"type": "arrays", "positions", "normals" (or None for face normals), "faces",
     "bsdf"}``; transforms are ``{"matrix": 4x4}`` or ``{"look_at": {origin, target, up}}``.
@@ -291,16 +303,16 @@ def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | 
             "type": "arrays",
             "positions": mesh.positions, "faces": mesh.faces,
             "normals": None if obj.normals == "face" else mesh.normals,
-            "bsdf": bsdf_spec(m, materials, effects.specular, effects),
+            "bsdf": bsdf_spec(m, materials, effects.specular, effects, spectral),
         }
         if m.interior is not None and materials == "scene" and effects.subsurface:
             medium = medium_spec(m.interior)
             if medium is not None:
                 spec[f"object_{i:03d}"]["interior"] = medium
     for i, light in enumerate(scene.lights):
-        spec[f"light_{i:03d}"] = light_spec(light)
+        spec[f"light_{i:03d}"] = light_spec(light, spectral)
     if effects.ambient and scene.ambient is not None:
-        spec["ambient"] = {"type": "constant", "radiance": _rgb(scene.ambient.radiance)}
+        spec["ambient"] = {"type": "constant", "radiance": _color(scene.ambient.radiance, spectral)}
     return spec
 
 

@@ -22,7 +22,7 @@ import phong  # noqa: F401 - points DRJIT_LIBLLVM_PATH at a libLLVM >= 17 before
 from validation.errors import MitsubaSceneError
 from validation.mitsuba import bsdf
 
-__all__ = ["VariantChoice", "use_variant", "DEFAULT_VARIANT", "VARIANTS"]
+__all__ = ["VariantChoice", "use_variant", "spectral_name", "DEFAULT_VARIANT", "VARIANTS"]
 
 DEFAULT_VARIANT = "llvm_ad_rgb"
 VARIANTS = {"llvm": "llvm_ad_rgb", "cuda": "cuda_ad_rgb", "scalar": "scalar_rgb"}
@@ -53,26 +53,34 @@ def _try_variant(name: str) -> str | None:
     return None
 
 
-def use_variant(backend: str | None = None) -> VariantChoice:
+def spectral_name(name: str) -> str:
+    """The spectral twin of an RGB variant (``llvm_ad_rgb`` -> ``llvm_ad_spectral``)."""
+    return name[: -len("_rgb")] + "_spectral" if name.endswith("_rgb") else name
+
+
+def use_variant(backend: str | None = None, spectral: bool = False) -> VariantChoice:
     """Set and return the Mitsuba variant for references.
 
     ``backend``: None or "llvm" -> ``llvm_ad_rgb``; "cuda" -> ``cuda_ad_rgb`` when a CUDA device is
     available, else ``llvm_ad_rgb`` with a warning; a variant name is taken as is. ``scalar_rgb``
     only when the requested variant and ``llvm_ad_rgb`` both cannot start, with a warning that
     says why (it is slow: the Python ``phong`` plugin then runs per sample). The harness's BSDF
-    plugins are registered for the variant chosen.
+    plugins are registered for the variant chosen. ``spectral``: the spectral twin of each
+    (``llvm_ad_spectral``, ``cuda_ad_spectral``, ``scalar_spectral``), for a scene's spectral truth.
     """
     requested = backend or "llvm"
     name = VARIANTS.get(requested, requested)
     if not name.endswith("_rgb"):
         raise MitsubaSceneError(f"unknown backend {requested!r}; expected llvm, cuda, or an *_rgb Mitsuba variant")
+    twin = spectral_name if spectral else (lambda v: v)
+    name = twin(name)
     notes = []
     why = _try_variant(name)
     chosen = name
     if why is not None:
         notes.append(f"{name} unavailable: {why}")
         chosen = None
-        for fallback in (DEFAULT_VARIANT, "scalar_rgb"):
+        for fallback in (twin(DEFAULT_VARIANT), twin("scalar_rgb")):
             if fallback == name:
                 continue
             why2 = _try_variant(fallback)
@@ -85,8 +93,8 @@ def use_variant(backend: str | None = None) -> VariantChoice:
     warning = None
     if notes:
         warning = f"Mitsuba variant {chosen} instead of {name}: " + "; ".join(notes)
-        if chosen == "scalar_rgb":
-            warning += " (scalar_rgb is much slower)"
+        if chosen.startswith("scalar"):
+            warning += f" ({chosen} is much slower)"
         warnings.warn(warning, RuntimeWarning, stacklevel=2)
     bsdf.register()
     return VariantChoice(chosen, requested, warning)
