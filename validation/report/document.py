@@ -17,7 +17,7 @@ import numpy as np
 from validation.clock import utc_now
 from validation.ladder import divergence
 from validation.machine import environment, machine_key
-from validation.measure import agreement, metrics
+from validation.measure import agreement, metrics, patches
 from validation.measure.regions import REGION_TEXT
 from validation.store import file_digest, finite
 
@@ -97,6 +97,18 @@ def transport_split(ladder) -> dict | None:
     return out
 
 
+def object_colours(ladder) -> dict | None:
+    """Each object's mean colour in every rung's render and its CIEDE2000 against the truth's
+    (validation.measure.patches), rungs in ladder order."""
+    order = ["truth"] + list(dict.fromkeys(r.render for r in ladder.rungs if r.step != "ambient" and r.id != "truth"))
+    out = patches.object_colours(ladder.scene, ladder.renders, order, ladder.buffers["object"])
+    if out is not None:
+        named = [getattr(getattr(light, k, None), "spectrum", None) for light in ladder.scene.lights
+                 for k in ("intensity", "irradiance", "radiance")]
+        out["lights"] = [s.name for s in named if s is not None]
+    return out
+
+
 def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | None = None) -> dict:
     """The metrics.json entry of one scene (metrics.schema.json, $defs/scene). ``stability``, the
     scene's stability table (validation.stability.checks), must pass: a "fail" fails the scene."""
@@ -121,6 +133,9 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
         "files": finite(files),
     }
     entry["native"] = finite(_native_variants(ladder, d))
+    colours = object_colours(ladder)
+    if colours is not None:
+        entry["colours"] = finite(colours)
     split = transport_split(ladder)
     if split is not None:
         entry["transport"] = finite(split)

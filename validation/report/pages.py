@@ -18,7 +18,7 @@ from markupsafe import Markup
 
 from validation.measure.regions import REGION_TEXT
 from validation.publish import html
-from validation.report import figures, report_tables
+from validation.report import figures, report_tables, spectra
 from validation.store import write_json, write_text
 
 __all__ = ["write_report", "environment", "TEMPLATES"]
@@ -56,6 +56,9 @@ def write_report(doc: dict, root: Path) -> None:
     for entry in doc["scenes"]:
         entry.setdefault("files", {})["tables"] = report_tables.write_scene_tables(entry, root / entry["slug"])
     doc["tables"] = {"scenes": report_tables.write_index_table(doc, root)}
+    section = spectra.section(doc, root)
+    if section is not None:
+        doc["spectra"] = section
     for entry in doc["scenes"]:
         page = env.get_template("scene.html").render(doc=doc, s=entry, stability_html=_stability_html(env, entry))
         write_text(root / entry["slug"] / "index.html", page)
