@@ -1,0 +1,143 @@
+"""Spectra against RGB: Mitsuba's spectral truth against colour-science's integral, the rgb_transport
+rung, the colour per object and the report's spectra section (the metamer pair, the chart)."""
+from __future__ import annotations
+
+import json
+import tomllib
+import warnings
+from pathlib import Path
+
+import colour
+import numpy as np
+import pytest
+
+from phong import spectra
+from phong.loader import parse_scene
+from validation.commands import main as phong_validate
+from validation.measure import agreement
+from validation.mitsuba.reference import render_reference
+from validation.report import document
+
+ROOT = Path(__file__).resolve().parents[3]
+SCENES = ROOT / "scenes"
+PATCH, LIGHT = "ColorChecker N Ohta: dark skin", "FL11"
+
+
+def tile(size=16):
+    """A diffuse tile filling the view, lit head-on by a directional light: L = kd E / pi per wavelength."""
+    text = f"""
+[camera]
+eye = [0, 0, 3]
+fov = 20
+width = {size}
+height = {size}
+[[material]]
+name = "m"
+bsdf = "diffuse"
+diffuse = {{ spectrum = "{PATCH}" }}
+[[object]]
+shape = "plane"
+normal = [0, 0, 1]
+size = [4, 4]
+material = "m"
+[[light]]
+type = "directional"
+direction = [0, 0, -1]
+irradiance = {{ spectrum = "{LIGHT}", scale = 3 }}
+"""
+    return parse_scene(tomllib.loads(text), "tile.toml")
+
+
+def colour_science_tile() -> np.ndarray:
+    """The tile's linear sRGB radiance by colour-science: the patch's XYZ under the light E (colour-science's
+    Y = 100 for a white) times E's luminance, 3 (Mitsuba's film divides by sum ybar), over pi."""
+    cmfs = colour.MSDS_CMFS[spectra.OBSERVER]
+    e = colour.SpectralDistribution(colour.SDS_ILLUMINANTS[LIGHT].values, colour.SDS_ILLUMINANTS[LIGHT].wavelengths)
+    kd = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"][PATCH.split(": ")[1]]
+    xyz = colour.sd_to_XYZ(kd, cmfs, e, method="Integration") / 100.0 * 3.0 / np.pi
+    return colour.XYZ_to_RGB(xyz, colour.RGB_COLOURSPACES["sRGB"], apply_cctf_encoding=False)
+
+
+def _ref(scene, spp, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return render_reference(scene, spp=spp, cache=False, **kw)
+
+
+def test_mitsubas_spectral_tile_is_colour_sciences_integral():
+    """The truth of a spectral scene (llvm_ad_spectral, the film in linear sRGB, per-sample moments in
+    sRGB) agrees with colour-science's integral within Monte Carlo noise; the RGB variant with the
+    spectra's RGB agrees with the per-channel product instead, and the two differ (FL11)."""
+    s = tile()
+    expected = colour_science_tile()
+    truth = _ref(s, 256, spectral=True)
+    assert truth.variant.endswith("_spectral")
+    flat = np.broadcast_to(expected.astype(np.float32), truth.mean.shape)
+    a = agreement.agreement(flat, truth.mean, truth.stderr)
+    assert a.verdict == "pass", a.as_dict()
+    # the standard error is the pixels' own spread (the tile is uniform)
+    spread = truth.mean.reshape(-1, 3).std(axis=0, ddof=1)
+    np.testing.assert_allclose(truth.stderr.reshape(-1, 3).mean(axis=0), spread, rtol=0.3)
+
+    rgb = _ref(s, 16)
+    product = np.array(s.materials[0].diffuse) * np.array(s.lights[0].irradiance) / np.pi
+    np.testing.assert_allclose(rgb.mean.reshape(-1, 3).mean(axis=0), product, rtol=1e-4)
+    assert abs(product[0] - expected[0]) > 8 * truth.stderr[..., 0].mean() / 16, "FL11: RGB is not the truth"
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """The suite's metamer pair under D65 and FL11 and the chart under FL11, through phong-validate run."""
+    tmp = tmp_path_factory.mktemp("spectra")
+    out = tmp / "report"
+    mp = pytest.MonkeyPatch()
+    mp.setenv("PHONG_CACHE", str(tmp / "cache"))
+    try:
+        status = phong_validate(["run", str(SCENES / "metamers"), str(SCENES / "colorchecker-illuminants" /
+                                                                       "fl11.toml"),
+                                 "-o", str(out), "--spp", "256", "--timing-runs", "1"])
+    finally:
+        mp.undo()
+    return status, out, json.loads((out / "metrics.json").read_text())
+
+
+def test_the_ladder_has_the_rgb_transport_rung(run):
+    status, out, doc = run
+    assert status == 0
+    jsonschema = pytest.importorskip("jsonschema")
+    jsonschema.validate(doc, document.schema(), cls=jsonschema.Draft202012Validator)
+    for s in doc["scenes"]:
+        steps = [(r["step"], r["id"], r["base"]) for r in s["ladder"]]
+        assert steps[:3] == [("1", "truth", None), ("1r", "rgb_transport", "truth"), ("2", "direct", "rgb_transport")]
+        variants = {r["id"]: r.get("variant") for r in s["renders"] if r["side"] == "mitsuba"}
+        assert variants["truth"] == s["reference"]["variant"] == "llvm_ad_spectral"
+        assert variants["rgb_transport"] == "llvm_ad_rgb"
+    page = (out / "metamers-fl11" / "index.html").read_text()
+    assert "rgb_transport" in page and "the per-channel product of RGB colours" in page
+
+
+def test_the_metamer_pair_matches_under_d65_and_only_the_truth_tells_it_apart_under_fl11(run):
+    _, _, doc = run
+    pairs = {s["name"]: s["colours"]["pair"] for s in doc["scenes"] if "pair" in s.get("colours", {})}
+    d65, fl11 = pairs["metamers-d65"], pairs["metamers-fl11"]
+    assert max(d65.values()) < 0.5, d65                      # every rung: the same colour in daylight
+    assert fl11["truth"] > 5.0, fl11                          # under FL11 the eye tells them apart
+    for rid in ("rgb_transport", "direct", "phong_brdf", "native_phong", "native_gouraud", "native_flat"):
+        assert fl11[rid] < 0.05, (rid, fl11)                  # RGB cannot: the two have one RGB
+
+
+def test_the_chart_section(run):
+    _, out, doc = run
+    sp = doc["spectra"]
+    (chart,) = sp["charts"]
+    assert chart["light"] == "FL11" and chart["rgb_transport_mean"] > 1.0
+    rows = (out / sp["chart_table"]["csv"]).read_text().splitlines()
+    assert rows[0] == "scene,light,patch,de_rgb_transport,de_native_phong" and len(rows) == 1 + 24
+    assert all((out / f).is_file() for f in sp["figure"].values())
+    assert {p["scene"] for p in sp["pairs"]} == {"metamers-d65", "metamers-fl11"}
+    entry = next(s for s in doc["scenes"] if s["name"] == "colorchecker-illuminants-fl11")
+    objects = entry["colours"]["objects"]
+    assert len(objects) == 24 and all(o["pixels"] > 20 for o in objects)
+    assert objects[0]["spectrum"] == "ColorChecker N Ohta: dark skin" and objects[0]["ciede2000"]["truth"] == 0.0
+    index = (out / "index.html").read_text()
+    assert "Spectra against RGB" in index and sp["figure"]["png"] in index
