@@ -64,6 +64,8 @@ render: setup
 # the sweeps and the materials atlas first: the run's pages include the sweeps and link the atlas
 SWEEPS ?= scenes/showcase-facets.toml scenes/sphere-point.toml scenes/area-disk.toml
 REPORT ?= reports/latest
+# spectra against RGB: the ColorChecker under five lights and the metamer pair (the report's spectra section)
+SPECTRA ?= scenes/colorchecker-illuminants scenes/metamers
 # every report run is recorded: `phong-validate compare` judges one run against another, and the
 # dashboard beside the report shows every run of the history over commits
 HISTORY ?= reports/history.sqlite
@@ -76,7 +78,7 @@ CLUSTER ?=
 report: setup
 	$(BIN)/phong-validate sweep $(SWEEPS) -o $(REPORT) --runs 3 $(CLUSTER)
 	$(BIN)/phong-validate atlas -o $(REPORT)/atlas
-	$(BIN)/phong-validate run $(SCENES) -o $(REPORT) --history $(HISTORY) --timing-runs $(TIMING_RUNS) $(CLUSTER); \
+	$(BIN)/phong-validate run $(SCENES) $(SPECTRA) -o $(REPORT) --history $(HISTORY) --timing-runs $(TIMING_RUNS) $(CLUSTER); \
 	  status=$$?; \
 	  $(BIN)/phong-validate dashboard --history $(HISTORY) -o $(DASHBOARD) || exit $$?; exit $$status
 

@@ -49,11 +49,13 @@ def _delta_e(a: np.ndarray, b: np.ndarray, k: float) -> np.ndarray:
     return de[0].astype(np.float64)
 
 
-def object_colours(scene, renders: dict, order: list[str], object_ids: np.ndarray) -> dict | None:
+def object_colours(scene, renders: dict, order: list[str], object_ids: np.ndarray,
+                   scales: dict | None = None) -> dict | None:
     """{"exposure", "objects": [{object, name, spectrum, pixels, rgb: {render: [r, g, b]},
     ciede2000: {render: dE vs truth}}], "pair": {render: dE between the two objects} (two objects
-    only)}, renders in ``order`` (ids of ``renders``, the truth first); None when no object has an
-    interior pixel."""
+    only)}, renders in ``order`` (ids of ``renders``, the truth first), each times its factor in
+    ``scales`` if any (the classic model's fitted exposure); None when no object has an interior pixel."""
+    scales = scales or {}
     ids = np.asarray(object_ids)
     truth = renders["truth"].image
     k = metrics.ciede2000_exposure(truth)
@@ -66,7 +68,7 @@ def object_colours(scene, renders: dict, order: list[str], object_ids: np.ndarra
         name, spectrum = _name(scene, i)
         rows.append({"object": i, "name": name, "spectrum": spectrum, "pixels": n, "rgb": {}, "ciede2000": {}})
         for rid in order:
-            c = renders[rid].image[mask].astype(np.float64).mean(axis=0)
+            c = renders[rid].image[mask].astype(np.float64).mean(axis=0) * scales.get(rid, 1.0)
             means[rid].append(c)
             rows[-1]["rgb"][rid] = [float(x) for x in c]
     if not rows:

@@ -98,10 +98,12 @@ def transport_split(ladder) -> dict | None:
 
 
 def object_colours(ladder) -> dict | None:
-    """Each object's mean colour in every rung's render and its CIEDE2000 against the truth's
-    (validation.measure.patches), rungs in ladder order."""
+    """Each object's mean colour in every rung's render (the classic one times its fitted scale) and its
+    CIEDE2000 against the truth's (validation.measure.patches), rungs in ladder order, and the
+    names of the lights' spectra."""
     order = ["truth"] + list(dict.fromkeys(r.render for r in ladder.rungs if r.step != "ambient" and r.id != "truth"))
-    out = patches.object_colours(ladder.scene, ladder.renders, order, ladder.buffers["object"])
+    scales = {r.render: r.scale for r in ladder.rungs if r.scale}
+    out = patches.object_colours(ladder.scene, ladder.renders, order, ladder.buffers["object"], scales)
     if out is not None:
         named = [getattr(getattr(light, k, None), "spectrum", None) for light in ladder.scene.lights
                  for k in ("intensity", "irradiance", "radiance")]

@@ -117,9 +117,22 @@ def _write(table: Table, path: Path) -> dict:
     return {k: v.name for k, v in tables.write(table, path).items()}
 
 
+def colours_table(entry: dict) -> Table:
+    objects = entry["colours"]["objects"]
+    ids = [rid for rid in objects[0]["ciede2000"] if rid != "truth"]
+    rows = [{"object": o["name"], "spectrum": o["spectrum"], "pixels": o["pixels"],
+             **{rid: o["ciede2000"][rid] for rid in ids}} for o in objects]
+    cols = [Column("object", "Object", text=True), Column("spectrum", text=True, latex=False),
+            Column("pixels", "Pixels")] + [Column(rid, rid.replace("_", " "), digits=2) for rid in ids]
+    return Table(cols, rows, caption=f"{entry['name']}: CIEDE2000 of each object's mean colour against the truth's.")
+
+
 def scene_tables(entry: dict) -> dict[str, Table]:
     """{name: table} of one scene."""
-    return {"ladder": ladder_table(entry), "regions": regions_table(entry), "effects": effects_table(entry)}
+    out = {"ladder": ladder_table(entry), "regions": regions_table(entry), "effects": effects_table(entry)}
+    if entry.get("colours"):
+        out["colours"] = colours_table(entry)
+    return out
 
 
 def write_scene_tables(entry: dict, folder: Path) -> dict:
