@@ -53,7 +53,7 @@ def check_scene(scene: Scene, f, spp: int | None) -> None:
     """What the loader cannot see: the mesh files read, the Mitsuba translation, spp >= 2."""
     geometry.scene_geometry(scene)            # mesh files: SceneError naming object[i].file
     try:
-        mitsuba_scene.scene_spec(scene, spp=max(2, spp or scene.reference.spp))
+        mitsuba_scene.scene_spec(scene, spp=max(2, spp or scene.reference.spp), spectral=scene.spectral)
     except MitsubaSceneError as e:
         raise SceneError(f, "reference", str(e)) from None
     if spp is None and scene.reference.spp < 2:

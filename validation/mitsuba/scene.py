@@ -299,11 +299,16 @@ def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | 
     }
     for i, (obj, mesh) in enumerate(zip(scene.objects, geo.meshes, strict=True)):
         m = scene.material(obj.material)
+        bsdf = bsdf_spec(m, materials, effects.specular, effects, spectral)
+        if spectral and bsdf["type"] in ("phong", "blinnphong"):
+            raise MitsubaSceneError(f"material {m.name!r}: the {bsdf['type']} plugin renders in RGB only, and a scene "
+                                    f"with spectra renders its truth spectrally; give it bsdf diffuse, roughplastic, "
+                                    f"roughconductor or a dielectric")
         spec[f"object_{i:03d}"] = {
             "type": "arrays",
             "positions": mesh.positions, "faces": mesh.faces,
             "normals": None if obj.normals == "face" else mesh.normals,
-            "bsdf": bsdf_spec(m, materials, effects.specular, effects, spectral),
+            "bsdf": bsdf,
         }
         if m.interior is not None and materials == "scene" and effects.subsurface:
             medium = medium_spec(m.interior)

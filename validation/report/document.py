@@ -80,18 +80,20 @@ def transport_split(ladder) -> dict | None:
     rest of the ladder, each by its own gap: relMSE of rung 1a against the truth (transmission),
     of 1b against its base (subsurface), and of step 4 (native Phong) against the last of them
     (the rest: everything the native side gets wrong about the scene it can draw); each also as a
-    share of their sum. None when the scene has neither rung."""
+    share of their sum. A spectral scene's rung 1r comes first (``spectra``: 1r against the truth;
+    1a then against 1r). None when the scene has neither 1a nor 1b."""
     renders = ladder.renders
-    chain = [rid for rid in ("truth", "no_transmission", "no_media") if rid in renders]
-    if len(chain) == 1:
+    chain = [rid for rid in ("truth", "rgb_transport", "no_transmission", "no_media") if rid in renders]
+    if not {"no_transmission", "no_media"} & set(chain):
         return None
     out = {"step4_rel_mse": metrics.relative_mse(renders["native_phong"].image, renders["truth"].image)}
-    names = {"no_transmission": "transmission", "no_media": "subsurface"}
+    names = {"rgb_transport": "spectra", "no_transmission": "transmission", "no_media": "subsurface"}
     for a, b in itertools.pairwise(chain):
         out[names[b]] = metrics.relative_mse(renders[b].image, renders[a].image)
     out["rest"] = metrics.relative_mse(renders["native_phong"].image, renders[chain[-1]].image)
-    total = sum(out[k] for k in ("transmission", "subsurface", "rest") if k in out)
-    for k in ("transmission", "subsurface", "rest"):
+    parts = ("spectra", "transmission", "subsurface", "rest")
+    total = sum(out[k] for k in parts if k in out)
+    for k in parts:
         if k in out:
             out[f"{k}_share"] = out[k] / total if total > 0 else None
     return out

@@ -130,7 +130,7 @@ def colours_table(entry: dict) -> Table:
 def scene_tables(entry: dict) -> dict[str, Table]:
     """{name: table} of one scene."""
     out = {"ladder": ladder_table(entry), "regions": regions_table(entry), "effects": effects_table(entry)}
-    if entry.get("colours"):
+    if entry.get("colours") and "spectral" in (entry["reference"].get("variant") or ""):   # where colour is the point
         out["colours"] = colours_table(entry)
     return out
 

@@ -30,6 +30,8 @@ __all__ = ["section", "chart_scenes", "pair_scenes", "RUNGS"]
 RUNGS = (("rgb_transport", "1r · Mitsuba RGB (per-channel product)"), ("native_phong", "4 · native Phong"))
 COLUMNS = 6          # the ColorChecker's 6 x 4 layout, patches in reading order
 DE_TOP = 10.0        # the colour map's top: CIEDE2000 of 10 and more look alike
+#: the panels' order: daylight (where RGB is exact) first, then the further from it; other lights after
+LIGHT_ORDER = ("D65", "A", "FL2", "FL11", "LED-B1")
 
 
 def _light(entry: dict) -> str:
@@ -37,7 +39,8 @@ def _light(entry: dict) -> str:
 
 
 def chart_scenes(doc: dict) -> list[dict]:
-    """The scenes whose every object is a ColorChecker patch (module docstring), with rung 1r."""
+    """The scenes whose every object is a ColorChecker patch (module docstring), with rung 1r, in
+    LIGHT_ORDER of their light."""
     out = []
     for s in doc["scenes"]:
         c = s.get("colours")
@@ -46,7 +49,8 @@ def chart_scenes(doc: dict) -> list[dict]:
         if all((o.get("spectrum") or "").startswith(tuple(f"{ch}: " for ch in CHARTS)) for o in c["objects"]):
             if all("rgb_transport" in o["ciede2000"] for o in c["objects"]):
                 out.append(s)
-    return out
+    rank = {name: i for i, name in enumerate(LIGHT_ORDER)}
+    return sorted(out, key=lambda s: (rank.get(_light(s), len(rank)), s["name"]))
 
 
 def pair_scenes(doc: dict) -> list[dict]:

@@ -23,9 +23,9 @@ SCENES = ROOT / "scenes"
 PATCH, LIGHT = "ColorChecker N Ohta: dark skin", "FL11"
 
 
-def tile(size=16):
+def tile_text(size=16) -> str:
     """A diffuse tile filling the view, lit head-on by a directional light: L = kd E / pi per wavelength."""
-    text = f"""
+    return f"""
 [camera]
 eye = [0, 0, 3]
 fov = 20
@@ -45,7 +45,10 @@ type = "directional"
 direction = [0, 0, -1]
 irradiance = {{ spectrum = "{LIGHT}", scale = 3 }}
 """
-    return parse_scene(tomllib.loads(text), "tile.toml")
+
+
+def tile(size=16):
+    return parse_scene(tomllib.loads(tile_text(size)), "tile.toml")
 
 
 def colour_science_tile() -> np.ndarray:
@@ -139,5 +142,24 @@ def test_the_chart_section(run):
     objects = entry["colours"]["objects"]
     assert len(objects) == 24 and all(o["pixels"] > 20 for o in objects)
     assert objects[0]["spectrum"] == "ColorChecker N Ohta: dark skin" and objects[0]["ciede2000"]["truth"] == 0.0
+    table = (out / entry["slug"] / entry["files"]["tables"]["colours"]["csv"]).read_text().splitlines()
+    assert table[0].startswith("object,spectrum,pixels,rgb_transport,direct,") and len(table) == 1 + 24
     index = (out / "index.html").read_text()
     assert "Spectra against RGB" in index and sp["figure"]["png"] in index
+
+
+@pytest.mark.parametrize("edit, message", [
+    (('bsdf = "diffuse"', 'bsdf = "phong"'),
+     "tile.toml: reference: material 'm': the phong plugin renders in RGB only, and a scene with spectra renders "
+     "its truth spectrally"),
+    (('"FL11"', '"FL1l"'), "tile.toml: light[0].irradiance.spectrum: unknown spectrum 'FL1l'; did you mean 'FL1', "
+                           "'FL12', 'FL11'?"),
+])
+def test_a_bad_spectral_scene_exits_2_with_one_line(tmp_path, capsys, edit, message):
+    f = tmp_path / "tile.toml"
+    f.write_text(tile_text().replace(*edit))
+    out = tmp_path / "out"
+    assert phong_validate(["run", str(f), "-o", str(out), "--spp", "16"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()
