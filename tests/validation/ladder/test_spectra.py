@@ -163,3 +163,61 @@ def test_a_bad_spectral_scene_exits_2_with_one_line(tmp_path, capsys, edit, mess
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
     assert not out.exists()
+
+
+def test_every_spectral_key_reaches_mitsuba_as_a_spectrum():
+    """Lights of every kind, the ambient environment, a rough plastic and a conductor's eta / k: the
+    spectral scene description carries each spectrum (1 nm pairs), the RGB one its RGB; both render."""
+    text = """
+[camera]
+width = 8
+height = 8
+[[material]]
+name = "metal"
+bsdf = "roughconductor"
+eta = { nm = [400, 700], values = [0.2, 0.3] }
+k = { nm = [400, 700], values = [3.0, 4.0] }
+[[material]]
+name = "plastic"
+bsdf = "roughplastic"
+diffuse = { spectrum = "ColorChecker N Ohta: blue" }
+[[object]]
+shape = "sphere"
+material = "metal"
+[[object]]
+shape = "plane"
+center = [0, -1, 0]
+size = [4, 4]
+material = "plastic"
+[[light]]
+type = "point"
+position = [2, 2, 3]
+intensity = { spectrum = "A", scale = 10 }
+[[light]]
+type = "spot"
+position = [0, 3, 0]
+target = [0, 0, 0]
+cutoff = 30
+intensity = { spectrum = "LED-B1", scale = 10 }
+[[light]]
+type = "sphere"
+center = [-2, 2, 0]
+radius = 0.2
+radiance = { spectrum = "FL2", scale = 5 }
+[ambient]
+radiance = { spectrum = "D65", scale = 0.1 }
+"""
+    from validation.mitsuba.scene import scene_spec
+    s = parse_scene(tomllib.loads(text), "all.toml")
+    assert s.spectral
+    spectral, rgb = scene_spec(s, spectral=True), scene_spec(s)
+    colours = [spectral["object_000"]["bsdf"]["eta"], spectral["object_000"]["bsdf"]["k"],
+               spectral["object_001"]["bsdf"]["diffuse_reflectance"], spectral["light_000"]["intensity"],
+               spectral["light_001"]["intensity"], spectral["light_002"]["emitter"]["radiance"],
+               spectral["ambient"]["radiance"]]
+    assert all(c["type"] == "spectrum" and len(c["value"]) == len(spectra.NM) for c in colours)
+    assert rgb["light_000"]["intensity"] == {"type": "rgb", "value": list(s.lights[0].intensity)}
+    assert spectral["object_000"]["bsdf"]["k"]["value"][100] == (460.0, pytest.approx(3.2))
+    for kw in ({"spectral": True}, {}):
+        ref = _ref(s, 4, **kw)
+        assert np.isfinite(ref.mean).all() and ref.mean.max() > 0
