@@ -1,5 +1,6 @@
 """``phong-validate reference SCENE -o OUT.exr [--spp N] ...``: one Mitsuba reference, its mean
-image and its standard-error image (OUT_stderr.exr beside it), from the cache when it holds it."""
+image and its standard-error image (OUT_stderr.exr beside it), from the cache when it holds it. A scene
+with spectra renders spectrally (its truth, llvm_ad_spectral) unless ``--materials`` maps it to a plugin."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -40,7 +41,8 @@ def command(args) -> int:
     with warnings_to_stderr():
         ref = render_reference(scene, spp=args.spp, seed=args.seed, integrator=args.integrator,
                                max_depth=args.max_depth, materials=args.materials, backend=args.backend,
-                               cache=not args.no_cache, progress=True, width=args.width, height=args.height)
+                               cache=not args.no_cache, progress=True, width=args.width, height=args.height,
+                               spectral=scene.spectral and args.materials == "scene")
     try:
         mean_path, err_path = write_reference(ref, out)
     except OSError as e:

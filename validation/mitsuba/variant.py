@@ -9,6 +9,8 @@
 ``scalar_rgb`` is used only when neither the requested variant nor ``llvm_ad_rgb`` can start, with
 a warning that says why: the Python ``phong`` plugin then runs per sample, about 100x slower.
 Choosing a variant registers the harness's BSDF plugins for it (validation.mitsuba.bsdf).
+``spectral=True`` takes each name's spectral twin (``llvm_ad_spectral``, ``cuda_ad_spectral``,
+``scalar_spectral``): the truth of a scene with spectra (phong.spectra).
 """
 from __future__ import annotations
 
