@@ -13,6 +13,8 @@ per-channel product) and of step 4 (``native_phong``):
     OUTDIR/spectra_pairs.{csv,tex}      a scene of two objects with a spectrum (a metamer pair): the
                                         CIEDE2000 between its two objects in the truth, rung 1r and
                                         step 4
+    OUTDIR/spectra_pairs.{png,pdf,svg}  the pairs as swatches of their mean colours, a row per render
+                                        (the section's headline)
 """
 from __future__ import annotations
 
@@ -116,6 +118,36 @@ def chart_figure(path: Path, charts: list[dict]) -> dict[str, Path]:
         return figures.save(fig, path)
 
 
+def _swatch(rgb, exposure: float) -> list[float]:
+    """A mean colour as display sRGB: times ``exposure``, clipped to [0, 1], sRGB-encoded."""
+    import colour
+    return [float(x) for x in colour.cctf_encoding(np.clip(np.asarray(rgb) * exposure, 0.0, 1.0), "sRGB")]
+
+
+def pairs_figure(path: Path, pairs: list[dict]) -> dict[str, Path]:
+    """The metamer pairs side by side, as swatches of their mean colours: a panel per scene, a row per
+    render (the truth, rung 1r, step 4), each pair exposed so that its truth's mean luminance is 0.2
+    (a middle grey), with the CIEDE2000 between the two; returns figures.save()'s files."""
+    ids = [("truth", "1 · spectral truth")] + list(RUNGS)
+    with styles.use(None):
+        fig, axes = figures.subplots(1, len(pairs), height=0.5 * len(ids) + 0.7, squeeze=False, layout="constrained")
+        for ax, s in zip(axes[0], pairs, strict=True):
+            objs = s["colours"]["objects"]
+            y = np.mean([0.2126 * o["rgb"]["truth"][0] + 0.7152 * o["rgb"]["truth"][1] + 0.0722 * o["rgb"]["truth"][2]
+                         for o in objs])
+            exposure = 0.2 / y if y > 0 else 1.0
+            for row, (rid, label) in enumerate(ids):
+                for col, o in enumerate(objs):
+                    ax.add_patch(figures.pyplot().Rectangle((col * 1.1, -row * 1.2), 1.0, 1.0,
+                                                            color=_swatch(o["rgb"][rid], exposure)))
+                ax.text(2.3, -row * 1.2 + 0.5, f"{label}\nΔE2000 {s['colours']['pair'][rid]:.2g}", va="center",
+                        fontsize="x-small")
+            ax.set_xlim(-0.1, 5.2), ax.set_ylim(-(len(ids) - 1) * 1.2 - 0.1, 1.1)
+            ax.set_aspect("equal"), ax.axis("off")
+            ax.set_title(f"{' / '.join(o['name'] for o in objs)} under {_light(s)}", fontsize="small")
+        return figures.save(fig, path)
+
+
 def section(doc: dict, root: Path) -> dict | None:
     """Write the section's figure and tables into ``root``; returns the document's ``spectra`` entry
     (file names, the charts' and pairs' scene names and their summary numbers), or None when the run
@@ -134,6 +166,7 @@ def section(doc: dict, root: Path) -> dict | None:
                                   **{f"{rid}_max": float(np.max(v)) for rid, v in de.items()}})
     if pairs:
         out["pairs_table"] = {k: p.name for k, p in tables.write(_pairs_table(pairs), root / "spectra_pairs").items()}
+        out["pairs_figure"] = {fmt: p.name for fmt, p in pairs_figure(root / "spectra_pairs.png", pairs).items()}
         for s in pairs:
             out["pairs"].append({"scene": s["name"], "slug": s["slug"], "light": _light(s),
                                  "pair": dict(s["colours"]["pair"]),

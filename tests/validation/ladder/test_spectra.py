@@ -136,7 +136,7 @@ def test_the_chart_section(run):
     assert chart["light"] == "FL11" and chart["rgb_transport_mean"] > 1.0
     rows = (out / sp["chart_table"]["csv"]).read_text().splitlines()
     assert rows[0] == "scene,light,patch,de_rgb_transport,de_native_phong" and len(rows) == 1 + 24
-    assert all((out / f).is_file() for f in sp["figure"].values())
+    assert all((out / f).is_file() for f in [*sp["figure"].values(), *sp["pairs_figure"].values()])
     assert {p["scene"] for p in sp["pairs"]} == {"metamers-d65", "metamers-fl11"}
     entry = next(s for s in doc["scenes"] if s["name"] == "colorchecker-illuminants-fl11")
     objects = entry["colours"]["objects"]
