@@ -17,7 +17,7 @@ import numpy as np
 from validation.clock import utc_now
 from validation.ladder import divergence
 from validation.machine import environment, machine_key
-from validation.measure import agreement, metrics
+from validation.measure import agreement, metrics, patches
 from validation.measure.regions import REGION_TEXT
 from validation.store import file_digest, finite
 
@@ -80,20 +80,36 @@ def transport_split(ladder) -> dict | None:
     rest of the ladder, each by its own gap: relMSE of rung 1a against the truth (transmission),
     of 1b against its base (subsurface), and of step 4 (native Phong) against the last of them
     (the rest: everything the native side gets wrong about the scene it can draw); each also as a
-    share of their sum. None when the scene has neither rung."""
+    share of their sum. A spectral scene's rung 1r comes first (``spectra``: 1r against the truth;
+    1a then against 1r). None when the scene has neither 1a nor 1b."""
     renders = ladder.renders
-    chain = [rid for rid in ("truth", "no_transmission", "no_media") if rid in renders]
-    if len(chain) == 1:
+    chain = [rid for rid in ("truth", "rgb_transport", "no_transmission", "no_media") if rid in renders]
+    if not {"no_transmission", "no_media"} & set(chain):
         return None
     out = {"step4_rel_mse": metrics.relative_mse(renders["native_phong"].image, renders["truth"].image)}
-    names = {"no_transmission": "transmission", "no_media": "subsurface"}
+    names = {"rgb_transport": "spectra", "no_transmission": "transmission", "no_media": "subsurface"}
     for a, b in itertools.pairwise(chain):
         out[names[b]] = metrics.relative_mse(renders[b].image, renders[a].image)
     out["rest"] = metrics.relative_mse(renders["native_phong"].image, renders[chain[-1]].image)
-    total = sum(out[k] for k in ("transmission", "subsurface", "rest") if k in out)
-    for k in ("transmission", "subsurface", "rest"):
+    parts = ("spectra", "transmission", "subsurface", "rest")
+    total = sum(out[k] for k in parts if k in out)
+    for k in parts:
         if k in out:
             out[f"{k}_share"] = out[k] / total if total > 0 else None
+    return out
+
+
+def object_colours(ladder) -> dict | None:
+    """Each object's mean colour in every rung's render (the classic one times its fitted scale) and its
+    CIEDE2000 against the truth's (validation.measure.patches), rungs in ladder order, and the
+    names of the lights' spectra."""
+    order = ["truth"] + list(dict.fromkeys(r.render for r in ladder.rungs if r.step != "ambient" and r.id != "truth"))
+    scales = {r.render: r.scale for r in ladder.rungs if r.scale}
+    out = patches.object_colours(ladder.scene, ladder.renders, order, ladder.buffers["object"], scales)
+    if out is not None:
+        named = [getattr(getattr(light, k, None), "spectrum", None) for light in ladder.scene.lights
+                 for k in ("intensity", "irradiance", "radiance")]
+        out["lights"] = [s.name for s in named if s is not None]
     return out
 
 
@@ -121,6 +137,9 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
         "files": finite(files),
     }
     entry["native"] = finite(_native_variants(ladder, d))
+    colours = object_colours(ladder)
+    if colours is not None:
+        entry["colours"] = finite(colours)
     split = transport_split(ladder)
     if split is not None:
         entry["transport"] = finite(split)
