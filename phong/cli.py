@@ -4,6 +4,7 @@
                  [--model physical|classic|blinn-phong|blinn-classic] [--width W] [--height H]
                  [--supersample K] [--backend llvm|cuda] [--exposure EV] [--phong-parameters mapped|fitted]
     phong render scenes/ -o out/          # every *.toml of a folder, EXR + PNG per scene
+    phong render scene.xml -D res=64      # a format another package registers (phong.inputs), its defines
 
 ``--phong-parameters fitted`` takes the materials' coefficients from the fitted-parameters table
 that ``phong-validate fit`` writes (phong.materials); a material without a fit is refused before
@@ -71,11 +72,24 @@ def scene_files(paths) -> list[Path]:
     return out
 
 
+def _define(text: str) -> tuple[str, str]:
+    from .inputs import parse_define
+    try:
+        return parse_define(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _parser() -> argparse.ArgumentParser:
     p = Parser(prog="phong", description="Native Phong / Gouraud / flat renderer on Dr.Jit.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     r = sub.add_parser("render", help="render scene files to EXR / PNG")
-    r.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml files or folders of them")
+    r.add_argument("scenes", nargs="+", metavar="SCENE",
+                   help="scene .toml files or folders of them; other formats through registered loaders (.xml)")
+    r.add_argument("-D", "--define", action="append", type=_define, default=[], metavar="KEY=VALUE", dest="defines",
+                   help="a parameter of the scene file (Mitsuba XML <default>), repeatable")
+    r.add_argument("--skip-unsupported", action="store_true",
+                   help="leave out the parts of a translated scene the renderer cannot draw, instead of exit 2")
     r.add_argument("-o", "--output", help="OUT.exr or OUT.png for one scene; a folder otherwise (default: out/)")
     r.add_argument("--shading", choices=SHADINGS, help="default: the scene's [render] shading, else phong")
     r.add_argument("--model", choices=MODELS, help="default: the scene's [render] model, else physical")
@@ -121,14 +135,14 @@ def _write(out: Path, img, exposure: float):
 
 
 def render_command(args) -> int:
-    from . import backend, geometry, loader, materials
+    from . import backend, geometry, inputs, materials
     from .render import Renderer
     files = scene_files(args.scenes)
     _check_limits(args)
     plans = []
     table = None
     for f, outs in _targets(files, args.output):   # validate every scene before writing anything
-        s = loader.load_scene(f)
+        s = inputs.load_scene_file(f, dict(args.defines), args.skip_unsupported)
         if any(o.shape == "mesh" for o in s.objects):
             geometry.scene_geometry(s)   # reads the mesh files (cached for the render)
         parameters = args.phong_parameters or s.render.phong_parameters

@@ -256,6 +256,8 @@ def load_mesh_file(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray]:
 
 def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
     """One object as a world-space mesh with the normals it asks for."""
+    if obj.arrays is not None:
+        return _given_mesh(obj)
     if obj.shape == "mesh":
         p, f = load_mesh_file(obj.file, scene_file, f"object[{index}].file")
         analytic = None
@@ -277,6 +279,19 @@ def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
         p = transform_points(p, m)
         n = smooth_normals(p, f)
     return Mesh(p, n, f.astype(np.int32), closed)
+
+
+def _given_mesh(obj: Object) -> Mesh:
+    """A mesh given as world-space arrays (phong.scene.MeshArrays): its own vertex normals when it has
+    them and the object asks for smooth normals, else the face normals."""
+    a = obj.arrays
+    p, f = np.asarray(a.positions, dtype=np.float64), np.asarray(a.faces, dtype=np.int32)
+    closed = _watertight(p, f)
+    if obj.normals == "face" or a.normals is None:
+        p, f = unshare(p, f)
+        return Mesh(p, np.repeat(unit_face_normals(p, f), 3, axis=0), f.astype(np.int32), closed)
+    n = normalize_rows(np.asarray(a.normals, dtype=np.float64), smooth_normals(p, f))
+    return Mesh(p, n, f, closed)
 
 
 def _watertight(p, f) -> bool:
@@ -470,7 +485,7 @@ def _mesh_stamps(scene: Scene) -> tuple:
     A file that cannot be stat'ed gets no stamp; reading it then fails with the loader's error."""
     stamps = []
     for o in scene.objects:
-        if o.shape == "mesh":
+        if o.shape == "mesh" and o.file is not None:
             path = os.path.abspath(o.file)
             try:
                 st = os.stat(path)

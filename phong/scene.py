@@ -180,6 +180,16 @@ class Transform:
         return self == Transform()
 
 
+@dataclass(frozen=True, eq=False)
+class MeshArrays:
+    """A triangle mesh given as arrays, in world space (a scene translated from another format:
+    the vertices, normals and faces as that format's own loader read them). Compared and hashed by
+    identity, so a Scene holding one stays hashable."""
+    positions: object                  # (V, 3) float64
+    faces: object                      # (F, 3) int32
+    normals: object | None = None      # (V, 3) unit, or None: the face normals
+
+
 @dataclass(frozen=True)
 class Object:
     """One shape. Fields that a shape does not use keep their defaults."""
@@ -197,6 +207,7 @@ class Object:
     file: Path | None = None           # mesh, resolved against the scene file
     transform: Transform = field(default_factory=Transform)
     name: str = ""
+    arrays: MeshArrays | None = None   # mesh: its triangles given, not read from ``file``
 
 
 @dataclass(frozen=True)
@@ -262,6 +273,29 @@ class Ambient:
 
 
 @dataclass(frozen=True)
+class Source:
+    """Where a scene came from: ``format`` "toml" (this format) or another that a registered scene
+    loader translated (e.g. "mitsuba-xml"), its ``file``, and the ``defines`` (KEY, VALUE) it was
+    loaded with."""
+    format: str = "toml"
+    file: Path | None = None
+    defines: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
+class Approximation:
+    """What the native side draws instead of a part of a translated scene: the ``object`` (an element
+    of the source file), its ``plugin``, what the ``native`` side does and the ``reason``."""
+    object: str
+    plugin: str
+    native: str
+    reason: str
+
+    def as_dict(self) -> dict:
+        return {"object": self.object, "plugin": self.plugin, "native": self.native, "reason": self.reason}
+
+
+@dataclass(frozen=True)
 class Scene:
     name: str
     camera: Camera
@@ -276,6 +310,8 @@ class Scene:
     description: str = ""
     path: Path | None = None
     media: tuple[Medium, ...] = ()
+    source: Source = field(default_factory=Source)
+    approximations: tuple[Approximation, ...] = ()
 
     def material(self, name: str) -> Material:
         for m in self.materials:

@@ -16,16 +16,17 @@ import socket
 from dataclasses import dataclass
 from pathlib import Path
 
-import phong
-from phong import geometry
+from phong import geometry, inputs
 from phong.cli import scene_files
 from phong.scene import Scene, SceneError
 from validation.errors import ClusterError, MitsubaSceneError
 from validation.mitsuba import scene as mitsuba_scene
+from validation.mitsuba import xml_scene
 from validation.names import folder_name
 from validation.store import file_digest
 
-__all__ = ["SuiteScene", "collect", "report_folders", "load_all", "check_scene", "absolute", "file_digests",
+__all__ = ["SuiteScene", "collect", "report_folders", "load_all", "load_scene_file", "SCENE_SUFFIXES", "check_scene",
+           "absolute", "file_digests",
            "check_files"]
 
 
@@ -47,6 +48,18 @@ def collect(paths) -> list[Path]:
             seen.add(key)
             out.append(f)
     return out
+
+
+#: the scene formats the harness reads besides TOML, by suffix
+SCENE_SUFFIXES = {".xml": "Mitsuba 3 XML"}
+
+
+def load_scene_file(path, defines: dict | None = None, skip_unsupported: bool = False) -> Scene:
+    """The scene of a file, by its suffix: ``.xml`` Mitsuba 3 XML (validation.mitsuba.xml_scene, with
+    the ``-D`` defines), anything else phong's TOML (phong.inputs, which refuses defines)."""
+    if Path(path).suffix.lower() == ".xml":
+        return xml_scene.load_xml(path, defines, skip_unsupported)
+    return inputs.load_scene_file(path, defines, skip_unsupported)
 
 
 def check_scene(scene: Scene, f, spp: int | None) -> None:
@@ -75,11 +88,15 @@ def report_folders(scenes) -> list[str]:
     return out
 
 
-def load_all(files: list[Path], spp: int | None) -> list[SuiteScene]:
-    """Every scene loaded and checked (module docstring); SceneError names the file and the key."""
+def load_all(files: list[Path], spp: int | None, defines: dict | None = None,
+             skip_unsupported: bool = False) -> list[SuiteScene]:
+    """Every scene loaded and checked (module docstring); SceneError names the file and the key.
+    ``defines`` (``-D``) reach the scenes that take them (Mitsuba XML); a TOML scene refuses them
+    only when it is the one scene named."""
     loaded = []
     for f in files:
-        scene = phong.load_scene(f)
+        own = defines if (Path(f).suffix.lower() in SCENE_SUFFIXES or len(files) == 1) else None
+        scene = load_scene_file(f, own, skip_unsupported)
         check_scene(scene, f, spp)
         loaded.append((f, scene))
     return [SuiteScene(f, scene, folder) for (f, scene), folder in zip(loaded, report_folders(loaded), strict=True)]

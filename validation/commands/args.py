@@ -13,7 +13,7 @@ from validation.cluster.security import TlsFiles
 from validation.publish.style import DEFAULT_STYLE, STYLES
 
 __all__ = ["positive_int", "non_negative_int", "supersample", "spp", "add_figure_style", "commit_sha",
-           "scheduler_address", "readable_file", "add_cluster"]
+           "scheduler_address", "readable_file", "add_cluster", "add_scene_inputs", "defines"]
 
 
 def _integer(text: str, what: str) -> int:
@@ -44,6 +44,28 @@ def spp(text: str) -> int:
     if v < 2:
         raise argparse.ArgumentTypeError(f"expected at least 2 (a standard error needs two samples), got {v}")
     return v
+
+
+def _define(text: str) -> tuple[str, str]:
+    from phong.inputs import parse_define
+    try:
+        return parse_define(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def add_scene_inputs(parser) -> None:
+    """``-D KEY=VALUE`` (a Mitsuba XML scene's ``<default>`` parameters, as ``mitsuba -D``) and
+    ``--skip-unsupported`` (render the rest of a scene whose plugins the native side cannot draw)."""
+    parser.add_argument("-D", "--define", action="append", type=_define, default=[], metavar="KEY=VALUE",
+                        dest="defines", help="set a Mitsuba XML scene's <default> parameter (repeatable)")
+    parser.add_argument("--skip-unsupported", action="store_true",
+                        help="leave out (and name) the XML plugins the native side cannot draw, instead of exit 2")
+
+
+def defines(args) -> dict[str, str]:
+    """The ``-D`` defines of ``args`` as a dict (a later KEY wins, as in Mitsuba)."""
+    return dict(getattr(args, "defines", None) or [])
 
 
 def add_figure_style(parser) -> None:

@@ -31,7 +31,9 @@ from pathlib import Path
 from validation.commands.args import (
     add_cluster,
     add_figure_style,
+    add_scene_inputs,
     commit_sha,
+    defines,
     non_negative_int,
     positive_int,
     spp,
@@ -42,7 +44,9 @@ from validation.ladder.settings import DEFAULT_SUPERSAMPLE, MUST_PASS_MODES, Lad
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scenes", nargs="+", metavar="SCENE_OR_DIR", help="scene .toml files, or folders of them")
+    parser.add_argument("scenes", nargs="+", metavar="SCENE_OR_DIR",
+                        help="scene .toml or Mitsuba .xml files, or folders of .toml files")
+    add_scene_inputs(parser)
     parser.add_argument("-o", "--output", default="reports/latest", metavar="OUTDIR",
                         help="the report's folder (default reports/latest)")
     parser.add_argument("--spp", type=spp, help="reference samples per pixel, at least 2 (default: each scene's "
@@ -143,7 +147,7 @@ def _command(args) -> int:
             check_writable(url.database)
     code = code_source(args.commit, args.branch)
     srcs = sources(args)
-    scenes = load_all(collect(args.scenes), args.spp)
+    scenes = load_all(collect(args.scenes), args.spp, defines(args), args.skip_unsupported)
     checked = external.check_sources(srcs, scenes)   # every image read and checked, every callable imported
     phong.backend.types_for(args.backend)        # BackendError (exit 2) before anything renders
     settings = LadderSettings(spp=args.spp, supersample=args.supersample, seed=args.seed, backend=args.backend,

@@ -460,7 +460,8 @@ def references(scene: Scene, effects: phong_effects.Effects, settings: LadderSet
     the mapping). ``fits``: scene_fits(scene, settings)."""
     spp = settings.spp_for(scene)
     fits = scene_fits(scene, settings) if fits is None else fits
-    out = {"truth": _reference(scene, "truth", "1 · Mitsuba, the scene's BSDFs (truth)", settings, spp, progress)}
+    out = {"truth": _reference(scene, "truth", "1 · Mitsuba, the scene's BSDFs (truth)", settings, spp, progress,
+                               truth=True)}
     dropped = []
     for name, rid, label in (("transmission", "no_transmission", "1a · Mitsuba, transmission off (opaque Phong)"),
                              ("subsurface", "no_media", "1b · Mitsuba, subsurface off (opaque R_d)")):

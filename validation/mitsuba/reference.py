@@ -57,7 +57,7 @@ from phong.scene import Scene
 from validation import progress as progress_bars
 from validation.errors import MitsubaSceneError, ReferenceError
 from validation.machine import source_digest
-from validation.mitsuba import bsdf
+from validation.mitsuba import bsdf, xml_truth
 from validation.mitsuba import scene as mitsuba_scene
 from validation.mitsuba import variant as mitsuba_variant
 from validation.store import Cache, digest, file_digest
@@ -207,13 +207,14 @@ def _pass_seed(seed: int, i: int) -> int:
     return int.from_bytes(d[:4], "little")
 
 
-def _render_moments(mscene, layout: list[int], seed: int, progress) -> tuple[np.ndarray, np.ndarray]:
-    """Pooled per-pixel (M1, M2), float64 (H, W, 3), over the passes of ``layout``."""
+def _render_moments(mscene, layout: list[int], seed: int, progress, integrator=None) -> tuple[np.ndarray, np.ndarray]:
+    """Pooled per-pixel (M1, M2), float64 (H, W, 3), over the passes of ``layout`` (with
+    ``integrator`` instead of the scene's own when given)."""
     film = mscene.sensors()[0].film()
     s1 = s2 = None
     done = 0
     for i, n in enumerate(layout):
-        mi.render(mscene, spp=n, seed=_pass_seed(seed, i))
+        mi.render(mscene, integrator=integrator, spp=n, seed=_pass_seed(seed, i))
         dr.sync_thread()
         channels = dict(film.bitmap().split())
         m1 = np.asarray(channels["<root>"], dtype=np.float64)[..., :3]
@@ -228,7 +229,7 @@ def _render_moments(mscene, layout: list[int], seed: int, progress) -> tuple[np.
 def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, integrator: str | None = None,
                      max_depth: int | None = None, materials: str = "scene", backend: str | None = None,
                      cache: bool = True, progress: bool | Callable | object = False,
-                     width: int | None = None, height: int | None = None) -> Reference:
+                     width: int | None = None, height: int | None = None, truth: bool = False) -> Reference:
     """Render (or load from the cache) the Mitsuba reference of ``scene``.
 
     spp: samples per pixel (default: the scene's ``[reference] spp``). seed: the base seed.
@@ -237,7 +238,9 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
     backend: None / "llvm" / "cuda" or a Mitsuba *_rgb variant (validation.mitsuba.variant).
     cache: read and write ``$PHONG_CACHE``. progress: False, True (a rich bar on stderr), a
     ``rich.progress.Progress`` to add a task to, or a callable ``(done_spp, total_spp)``.
-    width / height: override the camera's image size.
+    width / height: override the camera's image size. truth: the render is the scene's truth: a
+    scene translated from a Mitsuba XML file (``scene.source``) is then that file itself, as it
+    stands (validation.mitsuba.xml_truth), its own integrator, sensor, film and filter.
     Raises ReferenceError when Mitsuba fails or returns NaN / Inf.
     """
     spp = int(spp if spp is not None else scene.reference.spp)
@@ -245,6 +248,8 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
         raise ValueError(f"spp: expected at least 2 (a variance needs two samples), got {spp}")
     choice = mitsuba_variant.use_variant(backend)
     _register_integrator()
+    if truth and scene.source.format == xml_truth.FORMAT:
+        return _xml_reference(scene, spp, seed, choice, cache, progress)
     spec = mitsuba_scene.scene_spec(scene, integrator=integrator, max_depth=max_depth, materials=materials, spp=spp,
                                      seed=seed, width=width, height=height)
     W, H = spec["sensor"]["film"]["width"], spec["sensor"]["film"]["height"]
@@ -260,6 +265,40 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
         if hit is not None:
             return hit
         ref = _render(scene, spec, layout, spp, seed, materials, choice, key, progress)
+        _store_entry(ref)
+    return ref
+
+
+def _xml_reference(scene: Scene, spp: int, seed: int, choice, cache: bool, progress) -> Reference:
+    """The truth of a scene read from Mitsuba XML: the file rendered as it stands."""
+    source = xml_truth.Truth(scene)
+    W, H = source.size
+    layout = pass_layout(W, H, spp)
+    key = digest({"format": FORMAT, "source": source.key(), "spp": int(spp), "seed": int(seed),
+                  "passes": len(layout), "variant": choice.variant, "versions": _versions(), "code": _code_digest()})
+
+    def render():
+        t0 = time.perf_counter()
+        try:
+            mscene, integrator = source.load()
+            with progress_bars.Bar(progress, spp, f"{scene.name}: truth {source.integrator['type']} {W}x{H}") as bar:
+                M1, M2 = _render_moments(mscene, layout, seed, bar, integrator)
+        except Exception as e:  # noqa: BLE001 - Mitsuba raises RuntimeError and friends
+            raise ReferenceError(f"{scene.name}: Mitsuba failed on {scene.source.file}: {type(e).__name__}: "
+                                 f"{e}") from e
+        return _finish(scene, M1, M2, spp, seed, layout, "scene", choice, key, time.perf_counter() - t0,
+                       source.integrator)
+
+    if not cache:
+        return render()
+    hit = _cached(key, (H, W), "scene", scene.name, spp, progress)
+    if hit is not None:
+        return hit
+    with CACHE.lock(key):
+        hit = _cached(key, (H, W), "scene", scene.name, spp, progress)
+        if hit is not None:
+            return hit
+        ref = render()
         _store_entry(ref)
     return ref
 
@@ -291,7 +330,12 @@ def _render(scene: Scene, spec: dict, layout: list[int], spp: int, seed: int, ma
         raise
     except Exception as e:  # noqa: BLE001 - Mitsuba raises RuntimeError and friends
         raise ReferenceError(f"{scene.name}: Mitsuba failed: {type(e).__name__}: {e}") from e
-    seconds = time.perf_counter() - t0
+    return _finish(scene, M1, M2, spp, seed, layout, materials, choice, key, time.perf_counter() - t0, nested)
+
+
+def _finish(scene: Scene, M1, M2, spp: int, seed: int, layout, materials: str, choice, key: str, seconds: float,
+            nested: dict) -> Reference:
+    """The Reference of pooled moments (M1, M2): mean and standard error, refused when not finite."""
     var = np.maximum(M2 - M1 * M1, 0.0) * (spp / (spp - 1))
     stderr = np.sqrt(var / spp)
     bad = ~(np.isfinite(M1) & np.isfinite(stderr))

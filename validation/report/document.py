@@ -106,6 +106,9 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
     entry = {
         "name": s.name, "slug": slug_, "file": str(scene_file), "source_digest": file_digest(scene_file),
         "description": s.description,
+        "source": {"format": s.source.format, "file": str(s.source.file or scene_file),
+                   "defines": dict(s.source.defines)},
+        "approximations": [a.as_dict() for a in s.approximations],
         "width": int(truth.image.shape[1]), "height": int(truth.image.shape[0]),
         "spp": ladder.spp, "supersample": ladder.supersample, "verdict": d["verdict"], "seconds": d["seconds"],
         "page": f"{slug_}/index.html", "default_render": divergence.default_render(s),
