@@ -34,6 +34,7 @@ The truth is the XML itself (validation.mitsuba.reference renders ``scene.source
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import mitsuba as mi
@@ -703,9 +704,12 @@ def _fmt(c) -> str:
 
 
 def _first_line(e: Exception) -> str:
-    text = str(e).strip() or type(e).__name__
+    """Mitsuba's message on one line, without its source locations (``[parser.cpp:451]``), at most 400
+    characters (an include loop repeats itself)."""
+    text = re.sub(r"\[[\w.]+:\d+\]\s*", "", str(e)).strip() or type(e).__name__
     lines = [line.strip() for line in text.splitlines() if line.strip()]
-    return " ".join(lines[:3])[:400]
+    out = " ".join(lines[:3])
+    return out if len(out) <= 400 else out[:397] + "..."
 
 
 def _line(f: Path, offset: int) -> int:
@@ -729,9 +733,14 @@ def parse(path, defines: dict | None = None):
         scoped.prepend(str(path.absolute().parent))       # as mi.load_file: names relative to the file first
         thread.set_file_resolver(scoped)
         state = mi.parser.parse_file(config, str(path), **{str(k): str(v) for k, v in (defines or {}).items()})
+        for f, v in zip(state.files, state.versions, strict=False):
+            if v.major_version not in (2, 3):
+                raise SceneError(Path(str(f)), "version", f"expected a Mitsuba 2.x or 3.x scene, got version {v}")
         mi.parser.transform_upgrade(config, state)
         mi.parser.transform_resolve(config, state)
         resolver = mi.FileResolver(mi.file_resolver())
+    except SceneError:
+        raise
     except Exception as e:  # noqa: BLE001 - Mitsuba's parser raises RuntimeError / ValueError with its message
         raise SceneError(path, "", f"Mitsuba cannot parse it: {_first_line(e)}") from None
     finally:
