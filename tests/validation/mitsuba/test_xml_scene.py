@@ -161,3 +161,23 @@ def test_the_assets_translate_with_their_approximations():
     assert light.shape == "rectangle" and light.normal == pytest.approx((0, -1, 0))
     assert light.radiance == pytest.approx((18.387, 13.9873, 6.75357))
     assert [a.plugin for a in cbox.approximations if "square area light" in a.native] == ["area"]
+
+
+def test_the_render_test_scene_passes_mitsubas_own_check_against_its_reference():
+    """bsdf_spheres/test_pointlight_path.xml rendered as the harness's truth, 256 spp: the z-test of
+    Mitsuba's test_renders.py against the shipped RGB reference and variance (validation/measure/
+    render_test.py) accepts at least 99.75 % of the pixel channels; a render of the translated scene
+    (emitters hidden, analytic nothing, the translation's own materials) is no substitute."""
+    from phong.image import read_exr
+    from validation.measure.render_test import render_test
+    if not ASSETS.is_dir():
+        pytest.skip(NO_ASSETS)
+    folder = ASSETS / "bsdf-spheres-pointlight" / "tests" / "scenes" / "bsdf_spheres"
+    s = xml_scene.load_xml(folder / "test_pointlight_path.xml")
+    ref, var = read_exr(folder / "refs" / "test_pointlight_ref_rgb.exr"), \
+        read_exr(folder / "refs" / "test_pointlight_ref_rgb_var.exr")
+    truth = render_reference(s, spp=256, cache=False, truth=True)
+    result = render_test(truth.mean, 256, ref, var)
+    assert result.passed and result.fraction_passed >= 0.9975, result
+    # the check can fail: the reference against a 10 % brighter copy of itself
+    assert not render_test(ref * 1.1, 256, ref, var).passed
