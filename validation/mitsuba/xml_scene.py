@@ -277,7 +277,8 @@ class _Reader:
         if not self.objects:
             raise SceneError(self.path, "shape", "the scene has no shape the native side can draw")
         materials = tuple(dict.fromkeys(self.materials.values()))
-        return Scene(name=self.path.stem, camera=camera, materials=materials, objects=tuple(self.objects),
+        media = tuple(dict.fromkeys(m.interior for m in materials if m.interior is not None))
+        return Scene(media=media, name=self.path.stem, camera=camera, materials=materials, objects=tuple(self.objects),
                      lights=tuple(self.lights), ambient=self.ambient_light(), render=render, reference=reference,
                      effects=effects, description=f"Mitsuba 3 scene {self.path.name}", path=self.path,
                      source=Source(FORMAT, self.path, tuple(sorted((str(k), str(v)) for k, v in defines.items()))),
@@ -391,6 +392,9 @@ class _Reader:
         material = self.material(bsdf) if bsdf is not None else self.default_material(index)
         if material is None:
             return
+        medium = self.child(index, "interior")
+        if medium is not None:
+            material = self.with_interior(material, medium)
         normals = "face" if arrays.normals is None else "smooth"
         f = self.props(index)["filename"] if ("filename" in self.props(index)) else None
         file = self.resolve(index, f) if f else None
@@ -491,6 +495,33 @@ class _Reader:
                   f"the native area lights are rectangles, disks and spheres, not {plugin} shapes")
 
     # ------------------------------------------------------------------ materials
+    def with_interior(self, material: Material, index: int) -> Material:
+        """A dielectric's ``interior`` medium: ``homogeneous`` (albedo, sigma_t, scale, an ``hg`` or
+        ``isotropic`` phase) as sigma_s = albedo sigma_t scale, sigma_a = sigma_t scale - sigma_s (1/m)."""
+        from dataclasses import replace
+
+        from phong.scene import DIELECTRICS, Medium
+        if self.plugin(index) != "homogeneous" or material.bsdf not in DIELECTRICS:
+            self.note(index, "no medium", "the native side has a homogeneous medium inside a dielectric only")
+            return material
+        sigma_t = np.asarray(self.color(index, "sigma_t", 1.0, "sigma_t")) * self.number(index, "scale", 1.0)
+        albedo = np.clip(np.asarray(self.color(index, "albedo", 0.75, "albedo")), 0.0, 1.0)
+        phase = self.child(index, "phase")
+        g = 0.0
+        if phase is not None and self.plugin(phase) == "hg":
+            g = self.number(phase, "g", 0.8)
+        elif phase is not None and self.plugin(phase) != "isotropic":
+            self.note(phase, "isotropic", "the native media have Henyey-Greenstein phase functions")
+        if not (np.all(sigma_t >= 0) and abs(g) < 1):
+            self.error(index, "sigma_t", "expected sigma_t >= 0 and |g| < 1")
+        name = f"{material.name}+{self.props(index).id() or f'medium-{index}'}"
+        medium = Medium(name, tuple(float(x) for x in sigma_t * (1 - albedo)),
+                        tuple(float(x) for x in sigma_t * albedo), g=float(g))
+        key = (material.name, index)
+        if key not in self.materials:
+            self.materials[key] = replace(material, name=name, interior=medium)
+        return self.materials[key]
+
     def default_material(self, shape: int) -> Material:
         key = -1
         if key not in self.materials:
@@ -555,7 +586,7 @@ class _Reader:
             return Material(name, "roughconductor", alpha=alpha, distribution=self.distribution(index),
                             eta=self.color(index, "eta", 0.0, "eta"), k=self.color(index, "k", 1.0, "k"))
         if plugin in ("dielectric", "thindielectric", "roughdielectric"):
-            m = Material(name, plugin, ior=max(1.0 + 1e-6, self.ior(index, 1.5046)))
+            m = Material(name, plugin, diffuse=(0.0, 0.0, 0.0), ior=max(1.0 + 1e-6, self.ior(index, 1.5046)))
             if plugin == "roughdielectric":
                 from dataclasses import replace
                 m = replace(m, alpha=self.roughness(index), distribution=self.distribution(index))
