@@ -87,6 +87,7 @@ class _Reader:
         self.lights: list = []
         self.ambient: list = []
         self.names: dict[int, str] = {}
+        self.owner: dict[int, int] = {}             # a texture's node -> the node that uses it
         self.position: dict[int, int] = {}          # a node's place among the nodes of its tag, in file order
         counts: dict[str, int] = {}
         for i, node in enumerate(state.nodes):
@@ -175,6 +176,7 @@ class _Reader:
         if key not in p:
             c = np.broadcast_to(np.asarray(default, dtype=np.float64), 3)
         elif p.type(key) == mi.Properties.Type.ResolvedReference:
+            self.owner.setdefault(p[key].index(), index)
             c = self.texture_mean(p[key].index(), role)
         elif p.type(key) in (mi.Properties.Type.Float, mi.Properties.Type.Integer):
             c = np.full(3, float(p[key]))
@@ -215,7 +217,9 @@ class _Reader:
         except Exception as e:  # noqa: BLE001 - Mitsuba's loaders raise RuntimeError and friends
             raise SceneError(self.path, self.name(index), f"cannot load the {plugin} texture: {_first_line(e)}") \
                 from None
-        self.note(index, f"the texture's mean colour {_fmt(mean)}", f"{role}: no native textures yet")
+        owner = self.owner.get(index, index)
+        self.approximations.append(Approximation(self.name(owner), plugin, f"the texture's mean colour {_fmt(mean)}",
+                                                 f"{role}: no native textures yet (texture {self.name(index)})"))
         return mean
 
     def bitmap_mean(self, index: int) -> np.ndarray:
@@ -533,7 +537,7 @@ class _Reader:
             m = self.bsdf(index)
             if m is None:
                 return None
-            ident = self.props(index).id() or f"bsdf-{len(self.materials)}"
+            ident = self.props(index).id() or f"bsdf[{self.position[index]}]"   # as the element is named
             from dataclasses import replace
             self.materials[index] = replace(m, name=ident)
         return self.materials[index]

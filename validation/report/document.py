@@ -16,6 +16,7 @@ import numpy as np
 
 from validation.clock import utc_now
 from validation.ladder import divergence
+from validation.ladder.objects import object_verdicts
 from validation.machine import environment, machine_key
 from validation.measure import agreement, metrics
 from validation.measure.regions import REGION_TEXT
@@ -124,6 +125,8 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
         "files": finite(files),
     }
     entry["native"] = finite(_native_variants(ladder, d))
+    if s.source.format != "toml":
+        entry["objects"] = finite(object_verdicts(ladder))
     split = transport_split(ladder)
     if split is not None:
         entry["transport"] = finite(split)

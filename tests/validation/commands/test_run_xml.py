@@ -44,7 +44,15 @@ def test_metrics_json_names_the_source_and_every_approximation(xml_run):
     assert plugins == ["sphere", "plastic"]
     assert all(a["object"] and a["native"] and a["reason"] for a in xml["approximations"])
     assert xml["reference"]["integrator"] == "direct" and (xml["width"], xml["height"]) == (24, 16)
+    balls = {o["object"].split(" ")[0]: o for o in xml["objects"]}
+    assert set(balls) == {"shape[id=ball]", "shape[id=floor]"} and "objects" not in toml
+    ball, floor = balls["shape[id=ball]"], balls["shape[id=floor]"]
+    assert ball["material"] == "red" and ball["pixels"] > 0
+    assert [a["plugin"] for a in ball["approximations"]] == ["sphere"]
+    assert [a["plugin"] for a in floor["approximations"]] == ["plastic"]
+    assert {ball["vs_truth"]["verdict"], floor["vs_truth"]["verdict"]} <= {"pass", "fail"}
     page = (out / xml["page"]).read_text()
+    assert 'id="objects"' in page
     assert 'id="approximations"' in page and "roughplastic alpha 0.01" in page and "r=0.4" in page
     assert 'id="approximations"' not in (out / toml["page"]).read_text()
 
@@ -86,3 +94,24 @@ def test_the_tutorial_teapot_agrees_with_its_truth(tmp_path):
     # teapot as the phong plugin with ks = 0) is the truth but for float rounding
     step3 = next(r for r in s["ladder"] if r["id"] == "phong_brdf")
     assert step3["vs_truth"]["rel_mse"] < 1e-9
+
+
+@pytest.mark.slow
+def test_the_render_test_scene_gives_each_spheres_native_verdict(tmp_path):
+    """bsdf_spheres/test_pointlight_path.xml, 48 x 48 at 64 spp: the report gives the native verdict
+    of each of the twelve objects (about 16 pixels of its own each) with its approximations."""
+    if not ASSETS.is_dir():
+        pytest.skip(NO_ASSETS)
+    f = ASSETS / "bsdf-spheres-pointlight" / "tests" / "scenes" / "bsdf_spheres" / "test_pointlight_path.xml"
+    out = tmp_path / "out"
+    phong_validate(["run", str(f), "-o", str(out), "--spp", "64", "--timing-runs", "1", "--supersample", "1"])
+    (s,) = json.loads((out / "metrics.json").read_text())["scenes"]
+    objects = s["objects"]
+    assert len(objects) == 12 and all(o["pixels"] > 0 and o["vs_truth"]["pixels_tested"] > 0 for o in objects)
+    assert [o["bsdf"] for o in objects] == ["diffuse", "diffuse", "dielectric", "roughplastic", "roughdielectric",
+                                           "roughdielectric", "roughplastic", "roughplastic", "roughconductor",
+                                           "roughconductor", "diffuse", "diffuse"]
+    assert [[a["plugin"] for a in o["approximations"]] for o in objects] == [
+        [], ["bitmap"], [], ["plastic"], [], [], [], [], ["conductor"], [], ["mask"], ["mask"]]
+    # the rough conductor, approximated by nothing, is what native shading reproduces within noise
+    assert objects[9]["vs_phong_brdf"]["verdict"] == "pass"
