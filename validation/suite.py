@@ -54,11 +54,13 @@ def collect(paths) -> list[Path]:
 SCENE_SUFFIXES = {".xml": "Mitsuba 3 XML"}
 
 
-def load_scene_file(path, defines: dict | None = None, skip_unsupported: bool = False) -> Scene:
+def load_scene_file(path, defines: dict | None = None, skip_unsupported: bool = False,
+                    strict: bool = True) -> Scene:
     """The scene of a file, by its suffix: ``.xml`` Mitsuba 3 XML (validation.mitsuba.xml_scene, with
-    the ``-D`` defines), anything else phong's TOML (phong.inputs, which refuses defines)."""
+    the ``-D`` defines; ``strict``: a define the file does not use is an error), anything else
+    phong's TOML (phong.inputs, which refuses defines)."""
     if Path(path).suffix.lower() == ".xml":
-        return xml_scene.load_xml(path, defines, skip_unsupported)
+        return xml_scene.load_xml(path, defines, skip_unsupported, strict)
     return inputs.load_scene_file(path, defines, skip_unsupported)
 
 
@@ -91,12 +93,13 @@ def report_folders(scenes) -> list[str]:
 def load_all(files: list[Path], spp: int | None, defines: dict | None = None,
              skip_unsupported: bool = False) -> list[SuiteScene]:
     """Every scene loaded and checked (module docstring); SceneError names the file and the key.
-    ``defines`` (``-D``) reach the scenes that take them (Mitsuba XML); a TOML scene refuses them
-    only when it is the one scene named."""
+    ``defines`` (``-D``) reach the scenes that take them (Mitsuba XML); a TOML scene refuses them,
+    and an XML scene those it does not use, only when it is the one scene named."""
     loaded = []
+    alone = len(files) == 1         # one file: a define it does not use is an error, as ``mitsuba -D``
     for f in files:
-        own = defines if (Path(f).suffix.lower() in SCENE_SUFFIXES or len(files) == 1) else None
-        scene = load_scene_file(f, own, skip_unsupported)
+        own = defines if (Path(f).suffix.lower() in SCENE_SUFFIXES or alone) else None
+        scene = load_scene_file(f, own, skip_unsupported, strict=alone)
         check_scene(scene, f, spp)
         loaded.append((f, scene))
     return [SuiteScene(f, scene, folder) for (f, scene), folder in zip(loaded, report_folders(loaded), strict=True)]
@@ -109,10 +112,11 @@ def _abs(path):
 
 
 def absolute(scene: Scene) -> Scene:
-    """The scene with its file's and its mesh files' paths absolute (against this process's working
-    directory), for a worker whose working directory is another."""
+    """The scene with its file's, its source's and its mesh files' paths absolute (against this
+    process's working directory), for a worker whose working directory is another."""
     objects = tuple(dataclasses.replace(o, file=_abs(o.file)) if o.file is not None else o for o in scene.objects)
-    return dataclasses.replace(scene, path=_abs(scene.path), objects=objects)
+    return dataclasses.replace(scene, path=_abs(scene.path), objects=objects,
+                               source=dataclasses.replace(scene.source, file=_abs(scene.source.file)))
 
 
 def file_digests(scene: Scene, file=None) -> dict[str, str]:

@@ -14,14 +14,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from validation.commands.args import add_figure_style, non_negative_int, positive_int
+from validation.commands.args import add_figure_style, add_scene_inputs, defines, non_negative_int, positive_int
 from validation.commands.common import warnings_to_stderr
 
 
 def add_arguments(parser) -> None:
     from validation.fit.directions import DEFAULT_SAMPLES
     from validation.fit.objective import DEFAULT_METRIC, METRICS
-    parser.add_argument("scenes", nargs="+", metavar="SCENE_OR_DIR", help="scene .toml files, or folders of them")
+    parser.add_argument("scenes", nargs="+", metavar="SCENE_OR_DIR",
+                        help="scene .toml or Mitsuba .xml files, or folders of .toml files")
+    add_scene_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="DIR", help="where fit.json and fit.html go")
     parser.add_argument("--metric", choices=METRICS, default=DEFAULT_METRIC,
                         help=f"the error minimized (default {DEFAULT_METRIC}: cosine-weighted log error; "
@@ -48,7 +50,7 @@ def command(args) -> int:
     from validation.suite import collect, load_all
     outdir = Path(args.output)
     check_writable(outdir, folder=True)
-    scenes = load_all(collect(args.scenes), None)
+    scenes = load_all(collect(args.scenes), None, defines(args), args.skip_unsupported)
     pairs = document.foreign_materials(scenes)
     if not pairs:
         files = ", ".join(str(s.file) for s in scenes)

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from validation.commands.args import non_negative_int, positive_int, spp
+from validation.commands.args import add_scene_inputs, defines, non_negative_int, positive_int, spp
 from validation.commands.common import warnings_to_stderr
 from validation.errors import CliError
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scene", metavar="SCENE", help="a scene .toml file")
+    parser.add_argument("scene", metavar="SCENE", help="a scene .toml file, or a Mitsuba .xml file (its truth: the "
+                                                       "file itself, unless an option below changes the render)")
+    add_scene_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUT.exr",
                         help="the mean image; the standard error goes to OUT_stderr.exr beside it")
     parser.add_argument("--spp", type=spp, help="samples per pixel, at least 2 (default: the scene's [reference] spp)")
@@ -29,18 +31,21 @@ def add_arguments(parser) -> None:
 def command(args) -> int:
     import numpy as np
 
-    import phong
     from validation.mitsuba.reference import render_reference, write_reference
     from validation.store import check_writable
+    from validation.suite import load_scene_file
     out = Path(args.output)
     if out.suffix.lower() != ".exr":
         raise CliError(f"{out}: expected an .exr output file (OUT.exr)")
     check_writable(out)
-    scene = phong.load_scene(args.scene)
+    scene = load_scene_file(args.scene, defines(args), args.skip_unsupported)
+    truth = args.integrator in (None, "auto") and args.max_depth is None and args.materials == "scene" \
+        and args.width is None and args.height is None
     with warnings_to_stderr():
         ref = render_reference(scene, spp=args.spp, seed=args.seed, integrator=args.integrator,
                                max_depth=args.max_depth, materials=args.materials, backend=args.backend,
-                               cache=not args.no_cache, progress=True, width=args.width, height=args.height)
+                               cache=not args.no_cache, progress=True, width=args.width, height=args.height,
+                               truth=truth)
     try:
         mean_path, err_path = write_reference(ref, out)
     except OSError as e:

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from validation.commands.args import add_cluster, add_figure_style, positive_int
+from validation.commands.args import add_cluster, add_figure_style, add_scene_inputs, defines, positive_int
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml files or folders of them")
+    parser.add_argument("scenes", nargs="+", metavar="SCENE", help="scene .toml or Mitsuba .xml files, or folders of "
+                                                                     ".toml files")
+    add_scene_inputs(parser)
     parser.add_argument("-o", "--output", default="reports/sweeps", metavar="OUTDIR",
                         help="writes OUTDIR/<scene>/sweep.{json,png,html} (default: reports/sweeps)")
     parser.add_argument("--quick", action="store_true", help="a smaller grid and spp ladder (tests, CI)")
@@ -37,9 +39,9 @@ def _command(args) -> int:
     from validation.perf import sweep, sweep_page
     from validation.progress import rich_progress
     from validation.publish import figures
-    from validation.suite import collect, report_folders
+    from validation.suite import collect, load_scene_file, report_folders
     files = collect(args.scenes)                  # each file once, as run takes them
-    scenes = [phong.load_scene(f) for f in files]
+    scenes = [load_scene_file(f, defines(args), args.skip_unsupported) for f in files]
     for s in scenes:
         phong.geometry.scene_geometry(s)          # a bad mesh fails here, before anything is written
     folders = report_folders(zip(files, scenes, strict=True))   # run's folders: its report shows the sweep

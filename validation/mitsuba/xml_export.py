@@ -105,7 +105,8 @@ def _mesh(spec: dict, name: str, folder: Path, tmp: Path) -> dict:
 def export_mitsuba(scene: Scene, out, spp: int | None = None) -> tuple[Path, Path]:
     """Write ``out`` (.xml) and its meshes (module docstring); returns (the XML, the mesh folder)."""
     out = Path(out)
-    mitsuba_variant.use_variant(None) if mi.variant() is None else None
+    if mi.variant() is None:
+        mitsuba_variant.use_variant(None)
     spec = mitsuba_scene.scene_spec(scene, spp=int(spp or scene.reference.spp))
     folder = mesh_folder(out)
     tmp = out.with_name(f".{folder.name}.{os.getpid()}.tmp")

@@ -35,13 +35,16 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import mitsuba as mi
 import numpy as np
 
 from phong import geometry
+from phong.conductors import CONDUCTORS
 from phong.scene import (
+    DIELECTRICS,
     MAX_IMAGE_SIZE,
     MAX_LENGTH,
     MAX_SPP,
@@ -52,6 +55,7 @@ from phong.scene import (
     DirectionalLight,
     EffectOverrides,
     Material,
+    Medium,
     MeshArrays,
     Object,
     PointLight,
@@ -215,8 +219,8 @@ class _Reader:
         except SceneError:
             raise
         except Exception as e:  # noqa: BLE001 - Mitsuba's loaders raise RuntimeError and friends
-            raise SceneError(self.path, self.name(index), f"cannot load the {plugin} texture: {_first_line(e)}") \
-                from None
+            raise SceneError(self.path, self.name(index),
+                             f"cannot load the {plugin} texture: {_redacted(_first_line(e), plugin)}") from None
         owner = self.owner.get(index, index)
         self.approximations.append(Approximation(self.name(owner), plugin, f"the texture's mean colour {_fmt(mean)}",
                                                  f"{role}: no native textures yet (texture {self.name(index)})"))
@@ -415,8 +419,8 @@ class _Reader:
             try:
                 mesh = mi.load_dict(d)
             except Exception as e:  # noqa: BLE001 - Mitsuba's mesh loaders raise RuntimeError and friends
-                raise SceneError(self.path, self.name(index), f"Mitsuba cannot load the {plugin}: "
-                                                              f"{_first_line(e)}") from None
+                raise SceneError(self.path, self.name(index), f"Mitsuba cannot load the {plugin}: " + _redacted(
+                    _first_line(e), plugin, d.get("filename", ""), Path(str(d.get("filename", ""))).name)) from None
             params = mi.traverse(mesh)
             pos = np.asarray(params["vertex_positions"], dtype=np.float64).reshape(-1, 3)
             faces = np.asarray(params["faces"], dtype=np.int64).reshape(-1, 3)
@@ -462,8 +466,8 @@ class _Reader:
         faces = np.asarray(faces)
         if np.linalg.det(m[:3, :3]) < 0:
             faces = faces[:, ::-1]
-        self.note(index, "a triangle mesh", "the native rasterizer draws triangles; Mitsuba's shape is analytic") \
-            if plugin != "rectangle" else None
+        if plugin != "rectangle":       # a rectangle is exactly its two triangles
+            self.note(index, "a triangle mesh", "the native rasterizer draws triangles; Mitsuba's shape is analytic")
         return MeshArrays(pos_w, faces.astype(np.int32), nrm_w)
 
     def area_light(self, emitter: int, shape: int, plugin: str, arrays: MeshArrays, outer: np.ndarray):
@@ -502,9 +506,7 @@ class _Reader:
     def with_interior(self, material: Material, index: int) -> Material:
         """A dielectric's ``interior`` medium: ``homogeneous`` (albedo, sigma_t, scale, an ``hg`` or
         ``isotropic`` phase) as sigma_s = albedo sigma_t scale, sigma_a = sigma_t scale - sigma_s (1/m)."""
-        from dataclasses import replace
 
-        from phong.scene import DIELECTRICS, Medium
         if self.plugin(index) != "homogeneous" or material.bsdf not in DIELECTRICS:
             self.note(index, "no medium", "the native side has a homogeneous medium inside a dielectric only")
             return material
@@ -538,7 +540,6 @@ class _Reader:
             if m is None:
                 return None
             ident = self.props(index).id() or f"bsdf[{self.position[index]}]"   # as the element is named
-            from dataclasses import replace
             self.materials[index] = replace(m, name=ident)
         return self.materials[index]
 
@@ -592,7 +593,6 @@ class _Reader:
         if plugin in ("dielectric", "thindielectric", "roughdielectric"):
             m = Material(name, plugin, diffuse=(0.0, 0.0, 0.0), ior=max(1.0 + 1e-6, self.ior(index, 1.5046)))
             if plugin == "roughdielectric":
-                from dataclasses import replace
                 m = replace(m, alpha=self.roughness(index), distribution=self.distribution(index))
             return m
         if plugin == "principled":
@@ -612,7 +612,6 @@ class _Reader:
         return None
 
     def named_conductor(self, index: int, name: str, material: str, alpha: float) -> Material:
-        from phong.conductors import CONDUCTORS
         if material == "none":
             self.note(index, "a perfect mirror as ks = 1", "Mitsuba's material none: eta 0, k 1")
             return Material(name, "roughconductor", alpha=alpha, distribution=self.distribution(index),
@@ -704,7 +703,8 @@ class _Reader:
         except SceneError:
             raise
         except Exception as ex:  # noqa: BLE001 - Mitsuba's envmap loader
-            raise SceneError(self.path, self.name(index), f"cannot load the envmap: {_first_line(ex)}") from None
+            raise SceneError(self.path, self.name(index),
+                             f"cannot load the envmap: {_redacted(_first_line(ex), 'envmap')}") from None
         h = data.shape[0]
         weight = np.sin((np.arange(h) + 0.5) / h * np.pi)[:, None, None]     # latitude-longitude: solid angle
         mean = (data * weight).sum(axis=(0, 1)) / max(float(weight.sum()) * data.shape[1], 1e-30)
@@ -747,6 +747,16 @@ def _first_line(e: Exception) -> str:
     return out if len(out) <= 400 else out[:397] + "..."
 
 
+def _redacted(text: str, *keep: str) -> str:
+    """``text`` with every quoted string but the ``keep`` ones as "...": a loader's message may quote
+    the bytes of the file it could not read, and a scene may name any file (a key, a password)."""
+    allowed = {str(k) for k in keep} | {"root"}
+
+    def sub(m):
+        return m.group(0) if m.group(2) in allowed else f"{m.group(1)}...{m.group(1)}"
+    return re.sub(r"([\"'])(.*?)\1", sub, text)
+
+
 def _line(f: Path, offset: int) -> int:
     try:
         return f.read_bytes()[:max(0, int(offset))].count(b"\n") + 1
@@ -754,25 +764,35 @@ def _line(f: Path, offset: int) -> int:
         return 0
 
 
-def parse(path, defines: dict | None = None):
+def config(strict: bool = True):
+    """Mitsuba's parser configuration for the current variant; ``strict``: a define the file does not
+    use is an error (as ``mitsuba -D``), else ignored (one ``-D`` for several files)."""
+    if mi.variant() is None:
+        mitsuba_variant.use_variant(None)
+    c = mi.parser.ParserConfig(mi.variant())
+    if not strict:
+        c.unused_parameters = mi.LogLevel.Debug
+    return c
+
+
+def parse(path, defines: dict | None = None, strict: bool = True):
     """Mitsuba's parse of the file (upgraded, references resolved) and the file resolver it built;
     SceneError (the file, Mitsuba's message) when Mitsuba refuses it. The thread's resolver is left
     as it was."""
     path = Path(path)
-    mitsuba_variant.use_variant(None) if mi.variant() is None else None
-    config = mi.parser.ParserConfig(mi.variant())
+    config_ = config(strict)
     thread = mi.Thread.thread()
     saved = mi.FileResolver(mi.file_resolver())
     try:
         scoped = mi.FileResolver(saved)
         scoped.prepend(str(path.absolute().parent))       # as mi.load_file: names relative to the file first
         thread.set_file_resolver(scoped)
-        state = mi.parser.parse_file(config, str(path), **{str(k): str(v) for k, v in (defines or {}).items()})
+        state = mi.parser.parse_file(config_, str(path), **{str(k): str(v) for k, v in (defines or {}).items()})
         for f, v in zip(state.files, state.versions, strict=False):
             if v.major_version not in (2, 3):
                 raise SceneError(Path(str(f)), "version", f"expected a Mitsuba 2.x or 3.x scene, got version {v}")
-        mi.parser.transform_upgrade(config, state)
-        mi.parser.transform_resolve(config, state)
+        mi.parser.transform_upgrade(config_, state)
+        mi.parser.transform_resolve(config_, state)
         resolver = mi.FileResolver(mi.file_resolver())
     except SceneError:
         raise
@@ -783,11 +803,11 @@ def parse(path, defines: dict | None = None):
     return state, resolver
 
 
-def load_xml(path, defines: dict | None = None, skip_unsupported: bool = False) -> Scene:
+def load_xml(path, defines: dict | None = None, skip_unsupported: bool = False, strict: bool = True) -> Scene:
     """The native translation of a Mitsuba 3 XML scene (module docstring); SceneError names the file,
-    the element and the key."""
+    the element and the key. ``strict``: see :func:`config`."""
     path = Path(path)
-    state, resolver = parse(path, defines)
+    state, resolver = parse(path, defines, strict)
     reader = _Reader(path, state, skip_unsupported)
     reader.resolver = resolver
     try:

@@ -53,7 +53,7 @@ class Truth:
     def __init__(self, scene: Scene):
         self.file = Path(scene.source.file)
         self.defines = dict(scene.source.defines)
-        self.state, self.resolver = xml_scene.parse(self.file, self.defines)
+        self.state, self.resolver = xml_scene.parse(self.file, self.defines, strict=False)
         self.integrator = integrator_dict(self.state)
         self.size = (scene.camera.width, scene.camera.height)
 
@@ -77,8 +77,10 @@ class Truth:
         """(the Mitsuba scene, the rgb_moment integrator around the file's own)."""
         thread = mi.Thread.thread()
         saved = mi.FileResolver(mi.file_resolver())
-        try:
-            mscene = mi.load_file(str(self.file), **{k: str(v) for k, v in self.defines.items()})
+        try:           # as mi.load_file does, with the defines a file does not use ignored (see load_xml)
+            state, resolver = xml_scene.parse(self.file, self.defines, strict=False)
+            thread.set_file_resolver(resolver)
+            mscene = mi.parser.instantiate(xml_scene.config(strict=False), state)
         finally:
             thread.set_file_resolver(saved)
         integrator = mi.load_dict({"type": "rgb_moment", "nested": mi.load_dict(dict(self.integrator))})

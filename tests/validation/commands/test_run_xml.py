@@ -23,9 +23,11 @@ SMALL = ["--spp", "16", "--supersample", "1", "--timing-runs", "1"]
 def xml_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("xml-run")
     f = write(root, "small.xml", small_scene())
+    exported = root / "tiny-glossy-xml.xml"
+    assert phong_validate(["export", str(TEST_SCENES / "tiny-glossy.toml"), "-o", str(exported), "--spp", "16"]) == 0
     out = root / "out"
-    status = phong_validate(["run", str(f), str(TEST_SCENES / "tiny-glossy.toml"), "-D", "r=0.4", "-o", str(out),
-                             *SMALL])
+    status = phong_validate(["run", str(f), str(TEST_SCENES / "tiny-glossy.toml"), str(exported), "-D", "r=0.4",
+                             "-o", str(out), *SMALL])
     return status, out, f
 
 
@@ -55,6 +57,23 @@ def test_metrics_json_names_the_source_and_every_approximation(xml_run):
     assert 'id="objects"' in page
     assert 'id="approximations"' in page and "roughplastic alpha 0.01" in page and "r=0.4" in page
     assert 'id="approximations"' not in (out / toml["page"]).read_text()
+
+
+def test_run_of_the_exported_xml_gives_the_toml_runs_verdicts_and_values(xml_run):
+    """Round trip: tiny-glossy.toml exported (phong-validate export) and run beside itself: the same
+    verdict, every rung's vs_truth within noise (the truths are the same samples)."""
+    _, out, _ = xml_run
+    doc = json.loads((out / "metrics.json").read_text())
+    st = next(s for s in doc["scenes"] if s["name"] == "tiny-glossy")
+    sx = next(s for s in doc["scenes"] if s["name"] == "tiny-glossy-xml")
+    assert sx["source"]["format"] == "mitsuba-xml" and st["verdict"] == sx["verdict"]
+    assert [a["plugin"] for a in sx["approximations"]] == ["perspective", "perspective"]     # its clip planes
+    rungs = {r["id"]: r for r in sx["ladder"]}
+    assert {r["id"] for r in st["ladder"]} == set(rungs)
+    for r in st["ladder"]:
+        if r["vs_truth"]:
+            a, b = r["vs_truth"]["rel_mse"], rungs[r["id"]]["vs_truth"]["rel_mse"]
+            assert b == pytest.approx(a, rel=0.05, abs=1e-5), r["id"]
 
 
 def test_phong_render_reads_xml_through_a_registered_loader(tmp_path):

@@ -1,11 +1,9 @@
 """``phong-validate export SCENE.toml -o scene.xml`` (validation/mitsuba/xml_export.py): the Mitsuba 3
 XML of exactly what the harness renders as the truth, meshes beside it as PLY. Round trip, on suite
 scenes at 16 x 16: the file's own render (mi.load_file) is the TOML scene's truth but for the float32
-rounding of the PLY vertices; its translation back draws the native image of the TOML scene; and
-``run`` of the XML gives the TOML run's verdicts and vs_truth values."""
+rounding of the PLY vertices; its translation back draws the native image of the TOML scene. (``run``
+of an exported XML beside its TOML: tests/validation/commands/test_run_xml.py.)"""
 import dataclasses
-import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -52,38 +50,6 @@ def test_the_exported_file_renders_the_truth_and_translates_back_to_the_native_s
     nb = Renderer(back).render(shading, model, 1).image
     assert float(np.mean((na - nb) ** 2) / max(float(np.mean(na ** 2)), 1e-12)) < 1e-3
     assert [a.plugin for a in back.approximations if a.plugin not in ("perspective", "sphere", "disk")] == []
-
-
-def _toml_16(src: Path, folder: Path) -> Path:
-    text = src.read_text()
-    text = re.sub(r"(?m)^width = \d+", "width = 16", text)
-    text = re.sub(r"(?m)^height = \d+", "height = 16", text)
-    f = folder / src.name
-    f.write_text(text)
-    return f
-
-
-def test_run_of_the_exported_xml_gives_the_toml_runs_verdicts(tmp_path):
-    small = ["--spp", "16", "--supersample", "1", "--timing-runs", "1"]
-    tomls = [_toml_16(SUITE / f"{n}.toml", tmp_path) for n in ("point-phong",)]
-    xmls = []
-    for t in tomls:
-        out = tmp_path / f"{t.stem}.xml"
-        assert phong_validate(["export", str(t), "-o", str(out), "--spp", "16"]) == 0
-        xmls.append(out)
-    status_t = phong_validate(["run", *map(str, tomls), "-o", str(tmp_path / "toml"), *small])
-    status_x = phong_validate(["run", *map(str, xmls), "-o", str(tmp_path / "xml"), *small])
-    assert status_t == status_x
-    dt = json.loads((tmp_path / "toml" / "metrics.json").read_text())
-    dx = json.loads((tmp_path / "xml" / "metrics.json").read_text())
-    for st, sx in zip(dt["scenes"], dx["scenes"], strict=True):
-        assert sx["source"]["format"] == "mitsuba-xml" and st["name"] == sx["name"]
-        assert st["verdict"] == sx["verdict"]
-        rungs = {r["id"]: r for r in sx["ladder"]}
-        for r in st["ladder"]:
-            if r["vs_truth"] and r["id"] in rungs:
-                a, b = r["vs_truth"]["rel_mse"], rungs[r["id"]]["vs_truth"]["rel_mse"]
-                assert b == pytest.approx(a, rel=0.05, abs=1e-5), (st["name"], r["id"])
 
 
 def test_export_refuses_bad_input_and_writes_nothing(tmp_path, capsys):

@@ -107,6 +107,11 @@ def _structural(folder):
                                                    'y="0" z="0"/></emitter></scene>')),
         ("directional nan", s.replace("</scene>", '<emitter type="directional"><vector name="direction" x="nan" '
                                                   'y="0" z="1"/></emitter></scene>')),
+        ("secret as ply", s.replace("</scene>", shape.format(t="ply", f=str(folder / "secret.txt")) + "</scene>")),
+        ("secret as obj", s.replace("</scene>", shape.format(t="obj", f=str(folder / "secret.txt")) + "</scene>")),
+        ("secret as bitmap", s.replace('<rgb name="reflectance" value="0.6, 0.2, 0.1"/>',
+                                       '<texture type="bitmap" name="reflectance"><string name="filename" '
+                                       f'value="{folder / "secret.txt"}"/></texture>')),
         ("nan matrix", s.replace('<rotate x="1" angle="-90"/>', '<matrix value="1 0 0 nan 0 1 0 0 0 0 1 0 0 0 0 1"/>')),
     ]
     return cases
@@ -131,6 +136,7 @@ def test_a_hundred_hostile_xml_scenes_exit_2_with_one_line_and_write_nothing(tmp
     folder.mkdir(parents=True)
     (tmp_path / "scenes" / "notes.txt").write_text("not a mesh\n")
     (folder / "notes.txt").write_text("not a mesh\n")
+    (folder / "secret.txt").write_text("password=hunter2 s3cr3t\n")
     write(folder, "loop-b.xml", '<scene version="3.0.0"><include filename="include loop.xml"/></scene>')
     cases = _cases(folder)
     assert len(cases) >= 100
@@ -145,6 +151,7 @@ def test_a_hundred_hostile_xml_scenes_exit_2_with_one_line_and_write_nothing(tmp
         assert status == 2, (name, err)
         assert len(lines) == 1 and lines[0].startswith("phong-validate: error: "), (name, err)
         assert f.name in lines[0], (name, lines[0])
+        assert "hunter2" not in err and "s3cr3t" not in err, (name, err)     # a file's bytes never echoed
         assert not out.exists(), name
     assert _tree(tmp_path) == before
 

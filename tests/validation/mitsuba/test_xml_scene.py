@@ -120,7 +120,9 @@ def test_textures_are_their_mean_and_envmap_constant_are_ambient(tmp_path):
     s = xml_scene.load_xml(f)
     disk = s.objects[-1]
     assert s.material(disk.material).diffuse == pytest.approx((0.5, 0.6, 0.7))
-    assert [a.reason for a in _notes(s, "checkerboard")] == ["reflectance: no native textures yet"]
+    (note,) = _notes(s, "checkerboard")
+    assert note.reason.startswith("reflectance: no native textures yet (texture texture[0] (t.xml:")
+    assert note.object.startswith("bsdf[") and note.native == "the texture's mean colour (0.5, 0.6, 0.7)"
     assert s.ambient.radiance == pytest.approx((0.25, 0.25, 0.25))
 
 
@@ -181,3 +183,10 @@ def test_the_render_test_scene_passes_mitsubas_own_check_against_its_reference()
     assert result.passed and result.fraction_passed >= 0.9975, result
     # the check can fail: the reference against a 10 % brighter copy of itself
     assert not render_test(ref * 1.1, 256, ref, var).passed
+
+
+def test_a_define_the_file_does_not_use_is_refused_alone_and_ignored_among_several(small):
+    with pytest.raises(SceneError, match="unused parameters"):
+        xml_scene.load_xml(small, {"nope": "1"})
+    assert xml_scene.load_xml(small, {"nope": "1", "r": "0.3"}, strict=False).source.defines == (
+        ("nope", "1"), ("r", "0.3"))
