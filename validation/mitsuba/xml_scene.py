@@ -101,7 +101,8 @@ class _Reader:
 
     # ------------------------------------------------------------------ naming and errors
     def name(self, index: int) -> str:
-        """``shape[id=teapot]`` or ``shape[3]`` (the 3rd shape of its parent), with file:line."""
+        """``shape[id=teapot]``, or ``shape[3]`` (the fourth ``<shape>`` of the parse, in file order), with
+        the file and line."""
         if index not in self.names:
             node = self.state.nodes[index]
             tag, i = _tag(node), self.position[index]
