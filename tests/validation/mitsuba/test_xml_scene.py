@@ -181,8 +181,11 @@ def test_the_render_test_scene_passes_mitsubas_own_check_against_its_reference()
     truth = render_reference(s, spp=256, cache=False, truth=True)
     result = render_test(truth.mean, 256, ref, var)
     assert result.passed and result.fraction_passed >= 0.9975, result
-    # the check can fail: the reference against a 10 % brighter copy of itself
+    # the check can fail: the reference against a 10 % brighter copy of itself, and the translation
+    # (emitters hidden, textures as their means, masks ignored) against the reference
     assert not render_test(ref * 1.1, 256, ref, var).passed
+    derived = render_reference(s, spp=256, cache=False, integrator="path", max_depth=2)
+    assert not render_test(derived.mean, 256, ref, var).passed
 
 
 def test_a_define_the_file_does_not_use_is_refused_alone_and_ignored_among_several(small):
