@@ -345,8 +345,9 @@ class _Reader:
 
     def film(self, index: int):
         p = self.props(index)
-        if any((k in p) for k in ("crop_width", "crop_height", "crop_offset_x", "crop_offset_y")):
-            self.note(index, "the whole film", "the native renderer draws no crop window")
+        crop = [k for k in ("crop_width", "crop_height", "crop_offset_x", "crop_offset_y") if k in p]
+        if crop:        # the truth would be the crop, the native image the whole film: no pixel would match
+            self.error(index, crop[0], "a crop window is not supported (the native renderer draws the whole film)")
         rf = next((c for c in self.children(index)), None)
         if rf is not None and self.plugin(rf) != "box":
             self.note(rf, "a box filter (k x k supersampling)", "the native renderer reconstructs with a box filter")

@@ -112,6 +112,8 @@ def _structural(folder):
         ("secret as bitmap", s.replace('<rgb name="reflectance" value="0.6, 0.2, 0.1"/>',
                                        '<texture type="bitmap" name="reflectance"><string name="filename" '
                                        f'value="{folder / "secret.txt"}"/></texture>')),
+        ("crop window", s.replace('<rfilter type="box"/>', '<rfilter type="box"/><integer name="crop_width" '
+                                                          'value="8"/>')),
         ("nan matrix", s.replace('<rotate x="1" angle="-90"/>', '<matrix value="1 0 0 nan 0 1 0 0 0 0 1 0 0 0 0 1"/>')),
     ]
     return cases
