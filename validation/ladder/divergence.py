@@ -472,11 +472,12 @@ def references(scene: Scene, effects: phong_effects.Effects, settings: LadderSet
     fits = scene_fits(scene, settings) if fits is None else fits
     if scene.spectral:
         out = {"truth": _reference(scene, "truth", "1 · Mitsuba spectral, the scene's BSDFs and spectra (truth)",
-                                   settings, spp, progress, spectral=True),
+                                   settings, spp, progress, spectral=True, truth=True),
                "rgb_transport": _reference(scene, "rgb_transport", "1r · Mitsuba RGB, spectra as their RGB",
                                            settings, spp, progress)}
     else:
-        out = {"truth": _reference(scene, "truth", "1 · Mitsuba, the scene's BSDFs (truth)", settings, spp, progress)}
+        out = {"truth": _reference(scene, "truth", "1 · Mitsuba, the scene's BSDFs (truth)", settings, spp, progress,
+                                   truth=True)}
     dropped = []
     for name, rid, label in (("transmission", "no_transmission", "1a · Mitsuba, transmission off (opaque Phong)"),
                              ("subsurface", "no_media", "1b · Mitsuba, subsurface off (opaque R_d)")):

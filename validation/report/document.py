@@ -16,6 +16,7 @@ import numpy as np
 
 from validation.clock import utc_now
 from validation.ladder import divergence
+from validation.ladder.objects import object_verdicts
 from validation.machine import environment, machine_key
 from validation.measure import agreement, metrics, patches
 from validation.measure.regions import REGION_TEXT
@@ -122,6 +123,9 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
     entry = {
         "name": s.name, "slug": slug_, "file": str(scene_file), "source_digest": file_digest(scene_file),
         "description": s.description,
+        "source": {"format": s.source.format, "file": str(s.source.file or scene_file),
+                   "defines": dict(s.source.defines)},
+        "approximations": [a.as_dict() for a in s.approximations],
         "width": int(truth.image.shape[1]), "height": int(truth.image.shape[0]),
         "spp": ladder.spp, "supersample": ladder.supersample, "verdict": d["verdict"], "seconds": d["seconds"],
         "page": f"{slug_}/index.html", "default_render": divergence.default_render(s),
@@ -140,6 +144,8 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
     colours = object_colours(ladder)
     if colours is not None:
         entry["colours"] = finite(colours)
+    if s.source.format != "toml":
+        entry["objects"] = finite(object_verdicts(ladder))
     split = transport_split(ladder)
     if split is not None:
         entry["transport"] = finite(split)
