@@ -35,6 +35,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from . import uv as uvmap
 from .scene import Object, Scene, SceneError, Transform
 
 
@@ -44,6 +45,7 @@ class Mesh:
     normals: np.ndarray     # (V, 3) float64, unit
     faces: np.ndarray       # (F, 3) int32
     closed: bool = False    # watertight: back faces can never be seen from outside
+    uv: np.ndarray | None = None   # (V, 2) float64 texture coordinates, (0, 0) the image's top-left; textured only
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +56,7 @@ class SceneGeometry:
     normals: np.ndarray       # (V, 3)
     faces: np.ndarray         # (F, 3) int32
     face_object: np.ndarray   # (F,) int32: the object each triangle belongs to
+    uv: np.ndarray | None = None   # (V, 2): the meshes' uv (zeros for a mesh without), None when none has any
 
     @property
     def triangle_count(self) -> int:
@@ -127,6 +130,14 @@ def smooth_normals(positions, faces) -> np.ndarray:
     for k in range(3):  # three vectorized scatters, one per triangle corner
         np.add.at(acc, faces[:, k], weighted)
     return normalize_rows(acc)
+
+
+def welded_smooth_normals(p, f):
+    """Area-weighted vertex normals over the mesh welded by position: a mesh file split at its uv
+    seams gets the normals it would have without them."""
+    unique, inverse = np.unique(p, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    return smooth_normals(unique, inverse[f])[inverse]
 
 
 def unshare(positions, faces):
@@ -239,6 +250,14 @@ def _primitive(obj: Object):
 
 
 def load_mesh_file(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray]:
+    """(positions, faces) of a mesh file (see :func:`load_mesh_file_uv`)."""
+    p, f, _ = load_mesh_file_uv(path, file_for_errors, key)
+    return p, f
+
+
+def load_mesh_file_uv(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(positions, faces, uv or None) of a mesh file read by trimesh; uv as (u, 1 - v), v = 0 at
+    the image's top (trimesh's v = 0 is its bottom), as Mitsuba's OBJ loader stores it."""
     try:
         m = trimesh.load(str(path), force="mesh", process=True)
     except ImportError:
@@ -251,19 +270,33 @@ def load_mesh_file(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(m.vertices, dtype=np.float64)
     if not np.isfinite(p).all():
         raise SceneError(file_for_errors, key, f"mesh {path} has non-finite vertex positions")
-    return p, np.asarray(m.faces, dtype=np.int32)
+    uv = getattr(m.visual, "uv", None)
+    if uv is not None:
+        uv = np.asarray(uv, dtype=np.float64)
+        if uv.shape != (p.shape[0], 2) or not np.isfinite(uv).all():
+            uv = None
+        else:
+            uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
+    return p, np.asarray(m.faces, dtype=np.int32), uv
 
 
-def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
-    """One object as a world-space mesh with the normals it asks for."""
+def object_mesh(obj: Object, scene_file=None, index: int = 0, uv: bool = False) -> Mesh:
+    """One object as a world-space mesh with the normals it asks for; with ``uv`` (a textured
+    material) also its texture coordinates (:mod:`phong.uv`), its vertices split where a seam
+    gives one position two uv."""
+    corner_uv = None
     if obj.shape == "mesh":
-        p, f = load_mesh_file(obj.file, scene_file, f"object[{index}].file")
+        p, f, vertex_uv = load_mesh_file_uv(obj.file, scene_file, f"object[{index}].file")
         analytic = None
         f = drop_degenerate(p, f)
         if len(f) == 0:
             raise SceneError(scene_file, f"object[{index}].file", f"mesh {obj.file} holds only zero-area triangles")
+        if uv:
+            corner_uv = vertex_uv[f] if vertex_uv is not None else np.zeros((len(f), 3, 2))
     else:
         p, f, analytic = _primitive(obj)
+        if uv:
+            corner_uv = uvmap.primitive_uv(obj, p, f, analytic, frame(obj.normal)[:2])
         p = p + np.asarray(obj.center)
     m = matrix(obj.transform)
     closed = obj.shape in ("sphere", "box", "cylinder", "torus") or _watertight(p, f)
@@ -271,11 +304,18 @@ def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
         p, f = unshare(p, f)
         p = transform_points(p, m)
         n = np.repeat(unit_face_normals(p, f), 3, axis=0)
+        if corner_uv is not None:
+            return Mesh(p, n, f.astype(np.int32), closed, corner_uv.reshape(-1, 2))
     elif obj.normals == "analytic":
         p, n = transform_points(p, m), transform_normals(analytic, m)
     else:
         p = transform_points(p, m)
-        n = smooth_normals(p, f)
+        # a textured mesh file is split at its uv seams: average its normals across them
+        n = welded_smooth_normals(p, f) if (corner_uv is not None and obj.shape == "mesh") \
+            else smooth_normals(p, f)
+    if corner_uv is not None:
+        p, n, f, vertex_uv = uvmap.split_seams(p, n, f, corner_uv)
+        return Mesh(p, n, f.astype(np.int32), closed, vertex_uv)
     return Mesh(p, n, f.astype(np.int32), closed)
 
 
@@ -484,9 +524,13 @@ def _mesh_stamps(scene: Scene) -> tuple:
 @lru_cache(maxsize=32)
 def _scene_geometry(scene: Scene, mesh_stamps: tuple) -> SceneGeometry:
     """scene_geometry's work; ``mesh_stamps`` is only part of the cache key."""
-    meshes = tuple(object_mesh(o, scene.path, i) for i, o in enumerate(scene.objects))
+    meshes = tuple(object_mesh(o, scene.path, i, uv=scene.material(o.material).textured)
+                   for i, o in enumerate(scene.objects))
     offsets = np.cumsum([0] + [m.positions.shape[0] for m in meshes])
     faces = np.vstack([m.faces + off for m, off in zip(meshes, offsets[:-1], strict=True)]).astype(np.int32)
     face_object = np.concatenate([np.full(m.faces.shape[0], i, np.int32) for i, m in enumerate(meshes)])
+    uv = None
+    if any(m.uv is not None for m in meshes):
+        uv = np.vstack([m.uv if m.uv is not None else np.zeros((m.positions.shape[0], 2)) for m in meshes])
     return SceneGeometry(meshes, np.vstack([m.positions for m in meshes]),
-                         np.vstack([m.normals for m in meshes]), faces, face_object)
+                         np.vstack([m.normals for m in meshes]), faces, face_object, uv)

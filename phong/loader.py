@@ -12,11 +12,13 @@ given together with its own coefficients are errors too. Mesh files are only che
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from pathlib import Path
 from typing import Any
 
+from . import textures
 from .conductors import CONDUCTORS
 from .media import PRESETS, preset_coefficients
 from .scene import (
@@ -53,7 +55,6 @@ from .scene import (
     Ambient,
     AreaLight,
     Camera,
-    Color,
     DirectionalLight,
     EffectOverrides,
     Light,
@@ -161,10 +162,13 @@ class _Reader:
             out = tuple(x / length for x in out)
         return out
 
-    def color(self, k, default=None, *, required=False) -> Color:
+    def color(self, k, default=None, *, required=False, texture=False):
+        """A colour: a number (grey), [r, g, b], or, where ``texture``, ``{ texture = "file.png",
+        filter, wrap, raw }`` (a phong.textures.TextureMap)."""
+        expected = "a non-negative number or [r, g, b]" + (" (or { texture = ... })" if texture else "")
         if k not in self.table:
             if required:
-                self.fail(k, "missing; expected a non-negative number or [r, g, b]")
+                self.fail(k, f"missing; expected {expected}")
             self.used.add(k)
             return default
         v = self.raw(k)
@@ -173,7 +177,9 @@ class _Reader:
             return (x, x, x)
         if isinstance(v, list) and len(v) == 3:
             return tuple(_check_number(self, f"{k}[{i}]", x, 0.0, None, False) for i, x in enumerate(v))
-        self.fail(k, f"expected a non-negative number or [r, g, b], got {_kind(v)}")
+        if texture and isinstance(v, dict):
+            return _texture(self.sub(k))
+        self.fail(k, f"expected {expected}, got {_kind(v)}")
 
     def sub(self, k) -> "_Reader | None":
         if k not in self.table:
@@ -231,6 +237,25 @@ def _check_number(r: _Reader, k, v, lo, hi, lo_open) -> float:
     if hi is not None and v > hi:
         r.fail(k, f"expected a number <= {hi:g}, got {v:g}")
     return v
+
+
+def _texture(r: _Reader) -> textures.TextureMap:
+    """``{ texture = "file", filter = "bilinear", wrap = "repeat", raw = false }``, the file relative
+    to the scene file, read and checked now."""
+    rel = r.string("texture", required=True)
+    path = (Path(r.file).parent / rel) if r.file else Path(rel)
+    t = dict(filter=r.string("filter", "bilinear", choices=textures.FILTERS),
+             wrap=r.string("wrap", "repeat", choices=textures.WRAPS), raw=r.boolean("raw", False))
+    r.done()
+    return textures.load(path, **t, file=r.file, key=r.key("texture"))
+
+
+def _colour_or_map(r: _Reader, k: str, default):
+    """(colour, texture or None) of a material key that may be a texture: a texture's colour is its mean."""
+    c = r.color(k, default, texture=True)
+    if isinstance(c, textures.TextureMap):
+        return c.mean, c
+    return c, None
 
 
 def _camera(r: _Reader | None, file) -> Camera:
@@ -346,18 +371,23 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
     bsdf = r.string("bsdf", "phong", choices=BSDFS)
     if r.has("interior") and bsdf not in DIELECTRICS:
         r.fail("interior", f"only a dielectric ({', '.join(DIELECTRICS)}) has an interior medium, not {bsdf}")
+    maps = {}
+
+    def colour(k, default):
+        c, maps[f"{k}_map"] = _colour_or_map(r, k, default)
+        return c
     if bsdf in DIELECTRICS:
         m = _dielectric(r, name, bsdf, media)
     elif bsdf == "phong":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), specular=r.color("specular", (0.0,) * 3),
-                     exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=r.color("ambient"))
+        m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3), specular=colour("specular", (0.0,) * 3),
+                     exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=colour("ambient", None))
     elif bsdf == "diffuse":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3), ambient=r.color("ambient"))
+        m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3), ambient=colour("ambient", None))
     elif bsdf == "roughplastic":
-        m = Material(name, bsdf, diffuse=r.color("diffuse", (0.5,) * 3),
+        m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3),
                      alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
-                     ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=r.color("ambient"))
+                     ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=colour("ambient", None))
     else:
         conductor = r.string("conductor", None)
         eta, k = r.color("eta"), r.color("k")
@@ -375,7 +405,8 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
                      conductor=conductor, eta=eta, k=k, ambient=r.color("ambient"))
     r.done()
-    return m
+    maps = {k: t for k, t in maps.items() if t is not None}
+    return dataclasses.replace(m, **maps) if maps else m
 
 
 def _dielectric(r: _Reader, name: str, bsdf: str, media: dict[str, Medium]) -> Material:

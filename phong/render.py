@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import drjit as dr
 import numpy as np
 
-from . import backend, camera, effects, geometry, lights, raster, shading, shadows, wide
+from . import backend, camera, effects, geometry, lights, raster, shading, shadows, textures, wide
 from .materials import FittedTable, material_params
 from .scene import MODEL_LOBE, PHONG_PARAMETERS, AreaLight, Scene, SphereLight, SpotLight
 
@@ -89,6 +89,9 @@ class DeviceScene:
     alpha_shared: float | None = None   # the one exponent of every object with ks > 0, or None
     bounds: tuple = ()           # (lo, hi): the eye-relative bounding box, numpy (shadow maps)
     planes: shading.Planes | None = None   # per triangle: what a sample's barycentrics and normal need
+    uv: object = None            # Array2f per vertex, when a material is textured
+    textures: tuple = ()         # Dr.Jit Texture2f of each distinct texture (phong.textures.device_texture)
+    texture_index: dict | None = None   # slot ("diffuse", "specular", "ambient") -> UInt32 per object, ~0: none
 
 
 @dataclass
@@ -106,8 +109,10 @@ def _a3(jit, x):
 
 
 def _material_arrays(jit, scene: Scene, by_name: dict) -> dict:
-    """The DeviceScene fields of the objects' coefficients (``by_name``: material name -> PhongParams)."""
-    params = [by_name[o.material] for o in scene.objects]
+    """The DeviceScene fields of the objects' coefficients (``by_name``: material name -> PhongParams);
+    a textured coefficient is divided by its texture's mean, so that the texel multiplies it back
+    (phong.textures.per_texel)."""
+    params = [textures.per_texel(by_name[o.material], scene.material(o.material)) for o in scene.objects]
     return dict(ka=_a3(jit, [p.ka for p in params]), kd=_a3(jit, [p.kd for p in params]),
                 ks=_a3(jit, [p.ks for p in params]),
                 alpha=jit.Float(np.array([p.alpha for p in params], dtype=np.float32)),
@@ -119,6 +124,23 @@ def _shared_exponent(params) -> float | None:
     """The one exponent of every object with ks > 0 (a number), or None."""
     glossy = {float(p.alpha) for p in params if max(p.ks) > 0}
     return glossy.pop() if len(glossy) == 1 else None
+
+
+def _texture_arrays(jit, scene: Scene, geo: geometry.SceneGeometry) -> dict:
+    """The DeviceScene fields of the textures: per-vertex uv, each distinct texture on the device,
+    and each object's texture per slot."""
+    if geo.uv is None:
+        return {}
+    maps, index = [], {slot: [] for slot in textures.SLOTS}
+    for o in scene.objects:
+        for slot, t in textures.slots(scene.material(o.material)).items():
+            if t is not None and t not in maps:
+                maps.append(t)
+            index[slot].append(maps.index(t) if t is not None else 0xFFFF_FFFF)
+    uv = np.ascontiguousarray(geo.uv, dtype=np.float32)
+    return dict(uv=jit.Array2f(jit.Float(uv[:, 0]), jit.Float(uv[:, 1])),
+                textures=tuple(textures.device_texture(jit, t) for t in maps),
+                texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()})
 
 
 def _upload(jit, scene: Scene, geo: geometry.SceneGeometry, enabled: effects.Effects, params: dict,
@@ -154,7 +176,7 @@ def _upload(jit, scene: Scene, geo: geometry.SceneGeometry, enabled: effects.Eff
         planes=shading.triangle_planes(jit, positions, faces, normals),
         face_object=jit.UInt32(geo.face_object.astype(np.uint32)),
         vertex_object=jit.UInt32(np.repeat(np.arange(len(counts), dtype=np.uint32), counts)),
-        **_material_arrays(jit, scene, params),
+        **_material_arrays(jit, scene, params), **_texture_arrays(jit, scene, geo),
         lights=device_lights, ambient=tuple(scene.ambient.radiance) if scene.ambient else (0.0, 0.0, 0.0),
         effects=enabled, cull=jit.Bool(closed[geo.face_object]) if closed.any() else None,
         bounds=(rel.min(0), rel.max(0)),
@@ -338,7 +360,21 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
     few float32 ulps of the sum of the interpolated terms)."""
     surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
     if method == "phong":
-        terms = shading.phong(jit, dev, surf, model)
+        terms = shading.textured(jit, dev, surf, shading.phong(jit, dev, surf, model))
+        return surf, terms, _radiance(terms)
+    if dev.textures:
+        # the pre-pass's lighting, modulated per sample by the texels (shading.textured)
+        if method == "gouraud":
+            vertex_terms, _ = _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
+                                        lambda terms: None)
+            terms = shading.gouraud(jit, surf, vertex_terms)
+        elif method == "flat":
+            triangle_terms, _ = _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model),
+                                          lambda terms: None)
+            terms = shading.flat(jit, surf, triangle_terms)
+        else:
+            raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
+        terms = shading.textured(jit, dev, surf, terms)
         return surf, terms, _radiance(terms)
     if method == "gouraud":
         vertex_terms, record = _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),

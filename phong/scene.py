@@ -160,6 +160,15 @@ class Material:
     eta: Color | None = None
     k: Color | None = None
     interior: Medium | None = None     # a dielectric's interior medium (``interior = "NAME"``)
+    # textures (phong.textures.TextureMap): the colour of diffuse / specular / ambient above is then the
+    # texture's mean, what every part of the harness that cannot see texels takes
+    diffuse_map: object = None
+    specular_map: object = None
+    ambient_map: object = None
+
+    @property
+    def textured(self) -> bool:
+        return any(t is not None for t in (self.diffuse_map, self.specular_map, self.ambient_map))
 
     @property
     def transmissive(self) -> bool:

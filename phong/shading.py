@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import drjit as dr
 
-from . import lights, raster, reflection, shadows
+from . import lights, raster, reflection, shadows, textures
 from .scene import AreaLight, PointLight, SphereLight, SpotLight
 
 
@@ -181,6 +181,13 @@ class Surface:
     @functools.cached_property
     def b(self):
         return -dr.normalize(self.d)
+
+    @functools.cached_property
+    def uv(self):
+        """The texture coordinates at the sample: the vertices' uv by its (perspective-correct) barycentrics."""
+        c = [dr.gather(self.jit.Array2f, self.dev.uv, i, self.valid) for i in self.idx]
+        lam = self.lam
+        return c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
 
     @functools.cached_property
     def obj(self):
@@ -336,6 +343,23 @@ def flat_triangles(jit, dev, model) -> Terms:
     ng = _normalize(dr.cross(p[1] - p[0], p[2] - p[0]), jit.Array3f(0, 0, 1))
     b = _normalize(-centroid, ng)
     return evaluate(jit, dev, centroid, ng, ng, b, dev.face_object, model, jit.Bool(True))
+
+
+def textured(jit, dev, surf: Surface, terms: Terms) -> Terms:
+    """The terms with each textured coefficient's texel at the sample: ambient x T_a, diffuse x T_d,
+    specular x T_s (T = 1 where a slot has no texture). The terms are linear in ka, kd and ks, so
+    for Phong shading this is the model with the texel as the coefficient; for Gouraud it
+    modulates the interpolated per-vertex lighting by the per-sample texel (the fixed-function
+    convention), and flat shading takes the texel at the sample too, not at the centroid."""
+    if not dev.textures:
+        return terms
+    uv, obj = surf.uv, surf.obj
+
+    def texel(slot):
+        index = dr.gather(jit.UInt32, dev.texture_index[slot], obj, surf.valid)
+        return textures.lookup(jit, dev.textures, index, uv, surf.valid)
+    return Terms(terms.ambient * texel("ambient"), terms.diffuse * texel("diffuse"),
+                 terms.specular * texel("specular"), terms.n_dot_s, terms.shadow)
 
 
 def flat(jit, surf: Surface, triangle_terms: Terms) -> Terms:

@@ -75,8 +75,10 @@ _registered: set[str] = set()
 
 
 def _color(props, name: str, plugin: str):
-    """An RGB property given as a number or a 3-list, as a mi.Color3f."""
+    """An RGB property given as a number or a 3-list, as a mi.Color3f; a texture (``bitmap``) as is."""
     v = props.get(name) if name in props else DEFAULTS[name]
+    if isinstance(v, mi.Texture):
+        return v
     if isinstance(v, (int, float)):
         return mi.Color3f(float(v))
     try:
@@ -132,15 +134,17 @@ def _define() -> dict[str, type]:
 
         # -- the model -------------------------------------------------------------
 
-        def _weights(self, ctx):
+        def _weights(self, ctx, si, active):
             """Albedo weights of the enabled lobes: w_d = mean(kd), w_s = mean(ks)."""
-            kd, ks = self._coefficients(ctx)
+            kd, ks = self._coefficients(ctx, si, active)
             return (kd.x + kd.y + kd.z) / 3, (ks.x + ks.y + ks.z) / 3
 
-        def _coefficients(self, ctx):
-            """(kd, ks), a lobe the context disables counting as zero."""
-            kd = self.kd if ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0) else mi.Color3f(0)
-            ks = self.ks if ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1) else mi.Color3f(0)
+        def _coefficients(self, ctx, si, active):
+            """(kd, ks) at the hit (a texture evaluated at its uv), a lobe the context disables counting as zero."""
+            def at(c):
+                return c.eval(si, active) if isinstance(c, mi.Texture) else c
+            kd = at(self.kd) if ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0) else mi.Color3f(0)
+            ks = at(self.ks) if ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1) else mi.Color3f(0)
             return kd, ks
 
         def _eval_pdf(self, ctx, si, wo, active):
@@ -149,8 +153,8 @@ def _define() -> dict[str, type]:
             cos_b, cos_s = mi.Frame3f.cos_theta(b), mi.Frame3f.cos_theta(s)
             active = active & (cos_b > 0) & (cos_s > 0)
             spec, pdf_spec = self._lobe(b, s)
-            kd, ks = self._coefficients(ctx)
-            w_d, w_s = self._weights(ctx)
+            kd, ks = self._coefficients(ctx, si, active)
+            w_d, w_s = (kd.x + kd.y + kd.z) / 3, (ks.x + ks.y + ks.z) / 3
 
             f = kd * dr.inv_pi + ks * spec
             value = dr.select(active, f * cos_s, 0.0)
@@ -172,7 +176,7 @@ def _define() -> dict[str, type]:
             return self._eval_pdf(ctx, si, wo, active)
 
         def sample(self, ctx, si, sample1, sample2, active=True):
-            w_d, w_s = self._weights(ctx)
+            w_d, w_s = self._weights(ctx, si, active)
             total = w_d + w_s
             p_d = w_d / dr.maximum(total, 1e-30)
             active = active & (mi.Frame3f.cos_theta(si.wi) > 0) & (total > 0)
@@ -192,13 +196,14 @@ def _define() -> dict[str, type]:
         # -- parameters ------------------------------------------------------------
 
         def traverse(self, callback):
-            callback.put("diffuse", self.kd, mi.ParamFlags.Differentiable)
-            callback.put("specular", self.ks, mi.ParamFlags.Differentiable)
+            for name, value in (("diffuse", self.kd), ("specular", self.ks)):
+                if not isinstance(value, mi.Texture):      # a texture's texels are its own
+                    callback.put(name, value, mi.ParamFlags.Differentiable)
             callback.put("exponent", self.alpha, mi.ParamFlags.Differentiable)
 
         def parameters_changed(self, keys):
             # Opaque: a new value reuses the compiled kernels instead of baking in literals.
-            dr.make_opaque(self.kd, self.ks, self.alpha)
+            dr.make_opaque(*(x for x in (self.kd, self.ks, self.alpha) if not isinstance(x, mi.Texture)))
 
         def to_string(self):
             return (f"{type(self).__name__}[\n  diffuse = {self.kd},\n  specular = {self.ks},\n"

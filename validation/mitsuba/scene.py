@@ -161,6 +161,19 @@ def _simulated(m: Material, effects: phong_effects.Effects | None) -> bool:
     return effects.subsurface if m.interior is not None else effects.transmission
 
 
+def texture_spec(t) -> dict:
+    """Mitsuba's ``bitmap`` of a phong.textures.TextureMap: the same file, filter, wrap mode and
+    colour handling (``raw``); ``digest`` (the file's content, for the reference cache) is
+    dropped by :func:`build`."""
+    return {"type": "bitmap", "filename": str(t.path), "filter_type": t.filter, "wrap_mode": t.wrap,
+            "raw": bool(t.raw), "digest": t.digest}
+
+
+def _reflectance(c, t) -> dict:
+    """A colour slot: the texture where there is one, else the RGB value."""
+    return texture_spec(t) if t is not None else _rgb(c)
+
+
 def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
               effects: phong_effects.Effects | None = None) -> dict:
     """The Mitsuba BSDF dict of a material (see the module table); a dielectric whose effect is off
@@ -176,12 +189,16 @@ def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
         p = phong_params(m)
         ks = p.ks if specular else (0.0, 0.0, 0.0)
         plugin = "blinnphong" if materials == "blinnphong" else "phong"
-        return {"type": plugin, "diffuse": list(p.kd), "specular": list(ks), "exponent": p.alpha}
+        kd_map = m.diffuse_map if m.bsdf in ("phong", "diffuse", "roughplastic") else None
+        ks_map = m.specular_map if (m.bsdf == "phong" and specular) else None
+        return {"type": plugin, "diffuse": texture_spec(kd_map) if kd_map is not None else list(p.kd),
+                "specular": texture_spec(ks_map) if ks_map is not None else list(ks), "exponent": p.alpha}
     if m.bsdf == "diffuse":
-        return {"type": "diffuse", "reflectance": _rgb(m.diffuse)}
+        return {"type": "diffuse", "reflectance": _reflectance(m.diffuse, m.diffuse_map)}
     if m.bsdf == "roughplastic":
         return {"type": "roughplastic", "distribution": m.distribution, "alpha": float(m.alpha),
-                "int_ior": float(m.ior), "ext_ior": 1.0, "diffuse_reflectance": _rgb(m.diffuse)}
+                "int_ior": float(m.ior), "ext_ior": 1.0,
+                "diffuse_reflectance": _reflectance(m.diffuse, m.diffuse_map)}
     if m.bsdf == "roughconductor":
         d = {"type": "roughconductor", "distribution": m.distribution, "alpha": float(m.alpha)}
         if m.conductor is not None:
@@ -293,6 +310,8 @@ def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | 
             "normals": None if obj.normals == "face" else mesh.normals,
             "bsdf": bsdf_spec(m, materials, effects.specular, effects),
         }
+        if mesh.uv is not None:
+            spec[f"object_{i:03d}"]["uv"] = mesh.uv
         if m.interior is not None and materials == "scene" and effects.subsurface:
             medium = medium_spec(m.interior)
             if medium is not None:
@@ -312,11 +331,12 @@ def _transform(t: dict):
 
 
 def _mesh(name: str, d: dict, bsdf, interior=None):
-    p, f, n = d["positions"], d["faces"], d["normals"]
+    p, f, n, uv = d["positions"], d["faces"], d["normals"], d.get("uv")
     props = mi.Properties()
     if interior is not None:
         props["interior"] = interior
-    mesh = mi.Mesh(name, int(p.shape[0]), int(f.shape[0]), props=props, has_vertex_normals=n is not None)
+    mesh = mi.Mesh(name, int(p.shape[0]), int(f.shape[0]), props=props, has_vertex_normals=n is not None,
+                   has_vertex_texcoords=uv is not None)
     params = mi.traverse(mesh)
 
     def put(key, array, dtype):
@@ -326,6 +346,8 @@ def _mesh(name: str, d: dict, bsdf, interior=None):
     put("faces", f, np.uint32)
     if n is not None:
         put("vertex_normals", n, np.float32)
+    if uv is not None:
+        put("vertex_texcoords", uv, np.float32)
     params.update()
     mesh.set_bsdf(bsdf)
     return mesh
@@ -341,7 +363,8 @@ def build(spec: dict) -> dict:
             if x.get("type") == "arrays":
                 interior = mi.load_dict(convert("interior", x["interior"])) if "interior" in x else None
                 return _mesh(key, x, mi.load_dict(convert("bsdf", x["bsdf"])), interior)
-            return {k: (_transform(v) if k == "to_world" else convert(k, v)) for k, v in x.items()}
+            return {k: (_transform(v) if k == "to_world" else convert(k, v)) for k, v in x.items()
+                    if not (k == "digest" and x.get("type") == "bitmap")}
         return x
 
     return convert("scene", spec)
