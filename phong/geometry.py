@@ -35,6 +35,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from . import objmtl
 from . import uv as uvmap
 from .scene import Object, Scene, SceneError, Transform
 
@@ -255,11 +256,19 @@ def load_mesh_file(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray]:
     return p, f
 
 
-def load_mesh_file_uv(path, file_for_errors, key) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """(positions, faces, uv or None) of a mesh file read by trimesh; uv as (u, 1 - v), v = 0 at
-    the image's top (trimesh's v = 0 is its bottom), as Mitsuba's OBJ loader stores it."""
+def load_mesh_file_uv(path, file_for_errors, key, part=None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(positions, faces, uv or None) of a mesh file read by trimesh (only the faces of material
+    ``part``, phong.objmtl, when given); uv as (u, 1 - v), v = 0 at the image's top (trimesh's
+    v = 0 is its bottom), as Mitsuba's OBJ loader stores it."""
     try:
-        m = trimesh.load(str(path), force="mesh", process=True)
+        if part is not None:
+            m = dict(objmtl.scene_parts(path)).get(part)
+            if m is None:
+                raise SceneError(file_for_errors, key, f"mesh {path} has no faces of material {part!r}")
+        else:
+            m = objmtl.load(path, "mesh")
+    except SceneError:
+        raise
     except ImportError:
         # trimesh reaches for optional text-encoding packages when a file is not a mesh it knows
         raise SceneError(file_for_errors, key, f"cannot read mesh {path}: not a mesh file trimesh can parse") from None
@@ -286,7 +295,7 @@ def object_mesh(obj: Object, scene_file=None, index: int = 0, uv: bool = False) 
     gives one position two uv."""
     corner_uv = None
     if obj.shape == "mesh":
-        p, f, vertex_uv = load_mesh_file_uv(obj.file, scene_file, f"object[{index}].file")
+        p, f, vertex_uv = load_mesh_file_uv(obj.file, scene_file, f"object[{index}].file", obj.part)
         analytic = None
         f = drop_degenerate(p, f)
         if len(f) == 0:
@@ -331,6 +340,30 @@ def _watertight(p, f) -> bool:
         return bool(np.einsum("ij,ij->", q[:, 0], np.cross(q[:, 1], q[:, 2])) > 0)   # 6 x the signed volume
     except Exception:  # noqa: BLE001 - trimesh's checks fail in many ways on a broken mesh: not watertight then
         return False
+
+
+def bounding_rectangle(positions: np.ndarray, faces: np.ndarray):
+    """(center, normal, (w, h), planar, exact) of the rectangle bounding planar faces in the
+    light's frame; ``planar`` False when the faces do not lie on a plane."""
+    p = positions[np.unique(faces)]
+    q = positions[faces]
+    area_normal = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]).sum(0)
+    length = np.linalg.norm(area_normal)
+    if not length > 0:
+        return None, None, None, False, False
+    n = area_normal / length
+    centroid = p.mean(0)
+    size = float(np.linalg.norm(p.max(0) - p.min(0)))
+    planar = bool(np.abs((p - centroid) @ n).max() <= 1e-4 * max(size, 1e-30)) and \
+        bool((unit_face_normals(positions, faces) @ n > 0.999).all())
+    t, b, _ = frame(n)
+    u, v = (p - centroid) @ t, (p - centroid) @ b
+    lo, hi = np.array([u.min(), v.min()]), np.array([u.max(), v.max()])
+    center = centroid + t * (lo[0] + hi[0]) / 2 + b * (lo[1] + hi[1]) / 2
+    w, h = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+    faces_area = 0.5 * np.linalg.norm(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]), axis=1).sum()
+    exact = bool(abs(faces_area - w * h) <= 1e-6 * max(w * h, 1e-30))
+    return center, n, (w, h), planar, exact
 
 
 # --------------------------------------------------------------------------- convexity

@@ -18,7 +18,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from . import textures
+from . import mesh_materials, textures
 from .conductors import CONDUCTORS
 from .media import PRESETS, preset_coefficients
 from .scene import (
@@ -26,6 +26,7 @@ from .scene import (
     DIELECTRICS,
     DISTRIBUTIONS,
     INTEGRATORS,
+    MATERIAL_SOURCES,
     MAX_ANISOTROPY,
     MAX_AREA_RESOLUTION,
     MAX_AREA_SAMPLES,
@@ -70,6 +71,7 @@ from .scene import (
     SphereLight,
     SpotLight,
     Transform,
+    one_line,
 )
 
 
@@ -450,10 +452,12 @@ def _transform(r: _Reader | None) -> Transform:
     return Transform(translate, axis, angle, scale)
 
 
-def _object(r: _Reader, file, materials: dict[str, Material]) -> Object:
+def _object(r: _Reader, file, materials: dict[str, Material]) -> tuple[Object, bool]:
+    """(the object, whether a mesh takes its file's own materials: ``materials = "file"``)."""
     shape = r.string("shape", required=True, choices=SHAPES)
-    material = r.string("material", required=True)
-    if material not in materials:
+    from_file = shape == "mesh" and r.string("materials", "scene", choices=MATERIAL_SOURCES) == "file"
+    material = r.string("material", None, required=not from_file)
+    if material is not None and material not in materials:
         r.fail("material", f"unknown material {material!r}; defined: {', '.join(materials) or 'none'}")
     normals = r.string("normals", "smooth", choices=NORMALS)
     kw: dict[str, Any] = dict(shape=shape, material=material, normals=normals, name=r.string("name", ""),
@@ -488,7 +492,7 @@ def _object(r: _Reader, file, materials: dict[str, Material]) -> Object:
         if normals == "analytic":
             r.fail("normals", 'analytic normals need a primitive shape; use "smooth" or "face" for a mesh')
     r.done()
-    return Object(**kw)
+    return Object(**kw), from_file
 
 
 def _is_file(path: Path) -> bool:
@@ -583,10 +587,19 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
         if m.name in materials:
             mr.fail("name", f"duplicate material name {m.name!r}")
         materials[m.name] = m
-    objects = tuple(_object(o, file, materials) for o in r.tables("object"))
+    objects, file_lights, warnings = [], [], []
+    for i, o in enumerate(r.tables("object")):
+        obj, from_file = _object(o, file, materials)
+        if from_file:
+            parts, lights = mesh_materials.expand(obj, file, f"object[{i}]", materials, warnings.append)
+            objects.extend(parts)
+            file_lights.extend(lights)
+        else:
+            objects.append(obj)
+    objects = tuple(objects)
     if not objects:
         r.fail("object", "expected at least one [[object]]")
-    lights = tuple(_light(lr) for lr in r.tables("light"))
+    lights = tuple(_light(lr) for lr in r.tables("light")) + tuple(file_lights)
     ambient = None
     ar = r.sub("ambient")
     if ar is not None:
@@ -595,7 +608,8 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     r.done()
     scene = Scene(name=name, description=description, camera=camera, materials=tuple(materials.values()),
                   objects=objects, lights=lights, ambient=ambient, render=render, reference=reference,
-                  effects=effects, shadows=shadows, path=Path(file) if file else None, media=tuple(media.values()))
+                  effects=effects, shadows=shadows, path=Path(file) if file else None, media=tuple(media.values()),
+                  warnings=tuple(one_line(w) for w in dict.fromkeys(warnings)))
     _check_lengths(scene, file)
     return scene
 

@@ -195,8 +195,10 @@ def phong_params(m: Material) -> PhongParams:
 
 def material_digest(m: Material) -> str:
     """SHA-256 (hex) of what defines a material's BSDF: every field but its name and ``ambient``
-    (which no BSDF sees), as canonical JSON. Two materials with the same BSDF share their fit."""
-    fields = {k: v for k, v in dataclasses.asdict(m).items() if k not in ("name", "ambient")}
+    (which no BSDF sees), as canonical JSON. Two materials with the same BSDF share their fit; a
+    textured material's is that of its textures' means (the fit's)."""
+    fields = {k: v for k, v in dataclasses.asdict(m.untextured).items()
+              if k not in ("name", "ambient", "diffuse_map", "specular_map", "ambient_map")}
     text = json.dumps(fields, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 

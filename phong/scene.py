@@ -10,7 +10,7 @@ documented in README.md ("The scene format").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 Vec3 = tuple[float, float, float]
@@ -30,6 +30,8 @@ DIELECTRICS = ("dielectric", "thindielectric", "roughdielectric")
 BSDFS = ("phong", "diffuse", "roughplastic", "roughconductor") + DIELECTRICS
 SHAPES = ("sphere", "plane", "box", "cylinder", "torus", "mesh")
 NORMALS = ("smooth", "face", "analytic")
+#: where a mesh's materials come from: the object's ``material``, or the file's own (OBJ + MTL)
+MATERIAL_SOURCES = ("scene", "file")
 DISTRIBUTIONS = ("beckmann", "ggx")
 INTEGRATORS = ("auto", "direct", "path", "volpath")
 
@@ -171,6 +173,11 @@ class Material:
         return any(t is not None for t in (self.diffuse_map, self.specular_map, self.ambient_map))
 
     @property
+    def untextured(self) -> "Material":
+        """The material with each texture replaced by its mean colour (what a fit sees)."""
+        return replace(self, diffuse_map=None, specular_map=None, ambient_map=None) if self.textured else self
+
+    @property
     def transmissive(self) -> bool:
         """A dielectric with nothing inside it: light passes through (glass, water)."""
         return self.bsdf in DIELECTRICS and self.interior is None
@@ -204,6 +211,7 @@ class Object:
     major_radius: float = 1.0          # torus, in the xz plane
     minor_radius: float = 0.25
     file: Path | None = None           # mesh, resolved against the scene file
+    part: str | None = None            # mesh: only the faces of this material of the file (OBJ + MTL)
     transform: Transform = field(default_factory=Transform)
     name: str = ""
 
@@ -285,6 +293,7 @@ class Scene:
     description: str = ""
     path: Path | None = None
     media: tuple[Medium, ...] = ()
+    warnings: tuple[str, ...] = ()     # one-line notes on what was read but not used (phong.objmtl)
 
     def material(self, name: str) -> Material:
         for m in self.materials:

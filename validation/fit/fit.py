@@ -127,7 +127,7 @@ def truth_values(m: Material, dirs: DirectionSet | tuple, backend: str | None = 
     b, s = (dirs.b, dirs.s) if isinstance(dirs, DirectionSet) else dirs
     variant.use_variant(backend)
     try:
-        bsdf = mi.load_dict(mitsuba_scene.bsdf_spec(m))
+        bsdf = mi.load_dict(mitsuba_scene.bsdf_spec(m.untextured))   # a texture: fitted on its mean
         n = int(np.asarray(b).shape[0])
         si = dr.zeros(mi.SurfaceInteraction3f, n)
         si.wi = mi.Vector3f(np.ascontiguousarray(np.asarray(b, np.float32).T))

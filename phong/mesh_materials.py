@@ -1,0 +1,83 @@
+"""A mesh object with ``materials = "file"``: one object per material group of its OBJ + MTL.
+
+The object (its file, normals and transform) becomes one mesh object per material the file uses
+(``Object.part``), each with a ``phong`` material of the MTL's coefficients
+(:mod:`phong.objmtl`), named ``"<file stem>:<material>"``; faces without a material, or of a
+material the MTL does not define, take the object's ``material`` when it names one, else the grey
+default. A material with Ke > 0 becomes a rectangular area light instead of an object (the
+object's transform applied). Every note on what was read but not used goes to ``warn``.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import geometry, objmtl, textures
+from .scene import AreaLight, Material, Object, SceneError
+
+
+def _unique(name: str, taken) -> str:
+    out, i = name, 2
+    while out in taken:
+        out, i = f"{name}#{i}", i + 1
+    return out
+
+
+def _phong(name: str, m: objmtl.MtlMaterial, scene_file, key: str) -> Material:
+    maps = {}
+    if m.map_kd is not None:
+        maps["diffuse_map"] = textures.load(m.map_kd, file=scene_file, key=key)
+    if m.map_ks is not None:
+        maps["specular_map"] = textures.load(m.map_ks, file=scene_file, key=key)
+    return Material(name, "phong", diffuse=maps["diffuse_map"].mean if "diffuse_map" in maps else m.kd,
+                    specular=maps["specular_map"].mean if "specular_map" in maps else m.ks,
+                    exponent=m.ns, ambient=m.ka, **maps)
+
+
+def expand(obj: Object, scene_file, key: str, materials: dict, warn) -> tuple[list[Object], list[AreaLight]]:
+    """(objects, area lights) of ``obj``'s file's material groups; new materials are added to
+    ``materials`` (name -> Material)."""
+    path = obj.file
+    try:
+        parts = objmtl.scene_parts(path)
+        mtl = objmtl.read_materials(path, warn)
+    except Exception as e:  # noqa: BLE001 - trimesh raises many types for unreadable files
+        raise SceneError(scene_file, f"{key}.file", f"cannot read mesh {path}: {e}") from None
+    if not parts:
+        raise SceneError(scene_file, f"{key}.file", f"mesh {path} holds no triangles")
+    objects, lights = [], []
+    m4 = geometry.matrix(obj.transform)
+    for name, tm in parts:
+        source = mtl.get(name)
+        if source is None:
+            if name and mtl:
+                warn(f"{path}: material {name!r} (usemtl) is not in its MTL; grey")
+            if obj.material is not None:
+                objects.append(dataclasses.replace(obj, part=name))
+                continue
+            source = objmtl.MtlMaterial(name or "default")
+        if max(source.ke) > 0:
+            light = _emitter(tm, m4, source, path, warn)
+            if light is not None:
+                lights.append(light)
+                continue
+        material = _unique(f"{path.stem}:{source.name}", materials)
+        materials[material] = _phong(material, source, scene_file, f"{key}.file")
+        objects.append(dataclasses.replace(obj, part=name, material=material))
+    return objects, lights
+
+
+def _emitter(tm, m4, source, path, warn) -> AreaLight | None:
+    p = geometry.transform_points(np.asarray(tm.vertices, dtype=np.float64), m4)
+    f = np.asarray(tm.faces)
+    center, normal, size, planar, exact = geometry.bounding_rectangle(p, f)
+    if not planar or min(size) <= 0:
+        warn(f"{path}: material {source.name!r}: Ke > 0 on faces that are not one plane: not a light, drawn as a "
+             "surface")
+        return None
+    if not exact:
+        warn(f"{path}: material {source.name!r}: its emitting faces are approximated by the rectangle bounding them "
+             f"({size[0]:g} x {size[1]:g} m)")
+    return AreaLight("rectangle", tuple(map(float, center)), tuple(map(float, normal)), tuple(source.ke),
+                     size=(float(size[0]), float(size[1])))
