@@ -19,6 +19,7 @@ import math
 import sys
 from pathlib import Path
 
+from . import mesh_scene
 from .scene import MAX_IMAGE_SIZE, MAX_SUPERSAMPLE, MODELS, PHONG_PARAMETERS, SHADINGS, one_line
 
 
@@ -56,13 +57,14 @@ def stops(text: str) -> float:
 
 
 def scene_files(paths) -> list[Path]:
-    """The scene files named, folders expanded to their *.toml files (sorted)."""
+    """The scene files named, folders expanded to their *.toml files and mesh files (a mesh alone
+    is a scene: phong.mesh_scene), sorted."""
     out = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(q for q in p.glob("*.toml") if q.is_file())
+            found = sorted(q for q in p.iterdir() if q.is_file() and (q.suffix == ".toml" or mesh_scene.is_mesh(q)))
             if not found:
-                raise CliError(f"{p}: no *.toml scene files in this folder")
+                raise CliError(f"{p}: no *.toml scene files or mesh files in this folder")
             out.extend(found)
         elif p.is_file():
             out.append(p)
@@ -129,6 +131,8 @@ def render_command(args) -> int:
     table = None
     for f, outs in _targets(files, args.output):   # validate every scene before writing anything
         s = loader.load_scene(f)
+        for w in s.warnings:
+            print(f"warning: {w}", file=sys.stderr)
         if any(o.shape == "mesh" for o in s.objects):
             geometry.scene_geometry(s)   # reads the mesh files (cached for the render)
         parameters = args.phong_parameters or s.render.phong_parameters

@@ -18,7 +18,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from . import mesh_materials, textures
+from . import mesh_materials, mesh_scene, textures
 from .conductors import CONDUCTORS
 from .media import PRESETS, preset_coefficients
 from .scene import (
@@ -614,9 +614,19 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     return scene
 
 
+def scene_of_mesh(path: str | Path) -> Scene:
+    """A mesh file alone as a scene (phong.mesh_scene): default camera, lights, floor and materials."""
+    return parse_scene(mesh_scene.scene_doc(path), Path(path))
+
+
 def load_scene(path: str | Path) -> Scene:
-    """Load and validate a scene file; raises SceneError naming the file and the key."""
+    """Load and validate a scene file (a mesh file, by its suffix, as :func:`scene_of_mesh`);
+    raises SceneError naming the file and the key."""
     path = Path(path)
+    if mesh_scene.is_mesh(path):
+        if not _is_file(path):
+            raise SceneError(path, "", "file not found")
+        return scene_of_mesh(path)
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:

@@ -1,6 +1,7 @@
 """The scenes of a run: named on the command line, loaded and checked before anything renders.
 
-A folder stands for its ``*.toml`` files (not its sub-folders); each file is taken once. Every
+A folder stands for its ``*.toml`` files and its mesh files (a mesh alone is a scene:
+phong.mesh_scene; not its sub-folders); each file is taken once. Every
 scene is checked in full first (its TOML, its mesh files, its Mitsuba translation, a report folder
 of its own: :func:`report_folders`, validation.names.folder_name of its name), so that bad input
 gets exit status 2 before any work is done.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import socket
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,7 +81,9 @@ def load_all(files: list[Path], spp: int | None) -> list[SuiteScene]:
     """Every scene loaded and checked (module docstring); SceneError names the file and the key."""
     loaded = []
     for f in files:
-        scene = phong.load_scene(f)
+        scene = phong.load_scene(f)      # a .toml file, or a mesh file alone (phong.mesh_scene)
+        for w in scene.warnings:
+            print(f"warning: {w}", file=sys.stderr)
         check_scene(scene, f, spp)
         loaded.append((f, scene))
     return [SuiteScene(f, scene, folder) for (f, scene), folder in zip(loaded, report_folders(loaded), strict=True)]
