@@ -385,6 +385,10 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
                      exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=colour("ambient", None))
     elif bsdf == "diffuse":
         m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3), ambient=colour("ambient", None))
+    elif bsdf == "principled":
+        m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3),
+                     metallic=r.number("metallic", 0.0, lo=0.0, hi=1.0),
+                     roughness=r.number("roughness", 0.5, lo=0.0, hi=1.0), ambient=colour("ambient", None))
     elif bsdf == "roughplastic":
         m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3),
                      alpha=r.number("alpha", 0.1, lo=0.0, hi=1.0, lo_open=True),
@@ -593,7 +597,8 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
         if from_file:
             parts, lights = mesh_materials.expand(obj, file, f"object[{i}]", materials, warnings.append)
             objects.extend(parts)
-            file_lights.extend(lights)
+            file_lights.extend(x if not isinstance(x, dict) else _light(_Reader(file, x, f"object[{i}].file.light"))
+                               for x in lights)
         else:
             objects.append(obj)
     objects = tuple(objects)

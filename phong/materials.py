@@ -161,6 +161,18 @@ def _dielectric(m: Material) -> tuple[Color, Color, float]:
     return kd, (f0, f0, f0), alpha
 
 
+def principled_params(m: Material) -> tuple[Color, Color, float]:
+    """(kd, ks, alpha) of a principled (glTF metallic-roughness) material: the dielectric part's
+    F0 = 0.04 (ior 1.5) and the metal's base colour mixed by ``metallic``,
+
+        kd = base (1 - metallic),  ks = 0.04 (1 - metallic) + base metallic,
+        alpha = 2 / a^2 - 2 with a = max(roughness^2, 1e-3) (GGX's alpha, as Walter's correspondence)."""
+    t = m.metallic
+    kd = tuple(c * (1.0 - t) for c in m.diffuse)
+    ks = tuple(0.04 * (1.0 - t) + c * t for c in m.diffuse)
+    return kd, ks, roughness_to_exponent(max(m.roughness ** 2, 1e-3))
+
+
 def with_ambient(m: Material, kd, ks, alpha) -> PhongParams:
     """PhongParams with ka by the module's rule: ``ambient`` when given, else kd (for a conductor or
     clear glass kd + ks: their mapped kd is 0, a fitted one may not be)."""
@@ -186,6 +198,8 @@ def phong_params(m: Material) -> PhongParams:
         kd, ks, alpha = m.diffuse, (f0, f0, f0), roughness_to_exponent(m.alpha)
     elif m.bsdf == "roughconductor":
         kd, ks, alpha = (0.0, 0.0, 0.0), conductor_f0(*conductor_ior(m)), roughness_to_exponent(m.alpha)
+    elif m.bsdf == "principled":
+        kd, ks, alpha = principled_params(m)
     else:  # the loader only admits the BSDFs above
         raise ValueError(f"unknown bsdf {m.bsdf!r}")
     return with_ambient(m, kd, ks, alpha)
@@ -197,8 +211,10 @@ def material_digest(m: Material) -> str:
     """SHA-256 (hex) of what defines a material's BSDF: every field but its name and ``ambient``
     (which no BSDF sees), as canonical JSON. Two materials with the same BSDF share their fit; a
     textured material's is that of its textures' means (the fit's)."""
-    fields = {k: v for k, v in dataclasses.asdict(m.untextured).items()
-              if k not in ("name", "ambient", "diffuse_map", "specular_map", "ambient_map")}
+    skip = ("name", "ambient", "diffuse_map", "specular_map", "ambient_map")
+    if m.bsdf != "principled":
+        skip += ("metallic", "roughness")        # only principled has them: the other digests stay as they were
+    fields = {k: v for k, v in dataclasses.asdict(m.untextured).items() if k not in skip}
     text = json.dumps(fields, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from . import geometry, objmtl, textures
+from . import geometry, gltf, objmtl, textures
 from .scene import AreaLight, Material, Object, SceneError
 
 
@@ -39,14 +39,32 @@ def expand(obj: Object, scene_file, key: str, materials: dict, warn) -> tuple[li
     """(objects, area lights) of ``obj``'s file's material groups; new materials are added to
     ``materials`` (name -> Material)."""
     path = obj.file
+    lights: list = []
     try:
         parts = objmtl.scene_parts(path)
-        mtl = objmtl.read_materials(path, warn)
+        if gltf.is_gltf(path):
+            doc = gltf.document(path)
+            pbr = gltf.materials(doc, path, warn)
+            lights = [_moved(t, obj) for t in gltf.lights(doc, path, warn)]
+        else:
+            mtl = objmtl.read_materials(path, warn)
     except Exception as e:  # noqa: BLE001 - trimesh raises many types for unreadable files
         raise SceneError(scene_file, f"{key}.file", f"cannot read mesh {path}: {e}") from None
     if not parts:
         raise SceneError(scene_file, f"{key}.file", f"mesh {path} holds no triangles")
-    objects, lights = [], []
+    objects = []
+    if gltf.is_gltf(path):
+        for name, _ in parts:
+            if name not in pbr:
+                objects.append(dataclasses.replace(obj, part=name, material=_default(obj, materials)))
+                continue
+            material = _unique(f"{path.stem}:{name}", materials)
+            t = pbr[name]
+            materials[material] = Material(material, "principled", diffuse=tuple(t["diffuse"]),
+                                           metallic=min(max(t["metallic"], 0.0), 1.0),
+                                           roughness=min(max(t["roughness"], 0.0), 1.0))
+            objects.append(dataclasses.replace(obj, part=name, material=material))
+        return objects, lights
     m4 = geometry.matrix(obj.transform)
     for name, tm in parts:
         source = mtl.get(name)
@@ -66,6 +84,29 @@ def expand(obj: Object, scene_file, key: str, materials: dict, warn) -> tuple[li
         materials[material] = _phong(material, source, scene_file, f"{key}.file")
         objects.append(dataclasses.replace(obj, part=name, material=material))
     return objects, lights
+
+
+def _default(obj: Object, materials: dict) -> str:
+    """The object's own material, else a grey default added to ``materials``."""
+    if obj.material is not None:
+        return obj.material
+    if "default" not in materials:
+        materials["default"] = Material("default", "phong", diffuse=objmtl.GREY)
+    return "default"
+
+
+def _moved(light: dict, obj: Object) -> dict:
+    """A light table of the file moved by the object's transform."""
+    if obj.transform.is_identity:
+        return light
+    m = geometry.matrix(obj.transform)
+    out = dict(light)
+    for k in ("position", "target"):
+        if k in out:
+            out[k] = geometry.transform_points(np.asarray([out[k]], dtype=np.float64), m)[0].tolist()
+    if "direction" in out:
+        out["direction"] = (m[:3, :3] @ np.asarray(out["direction"], dtype=np.float64)).tolist()
+    return out
 
 
 def _emitter(tm, m4, source, path, warn) -> AreaLight | None:

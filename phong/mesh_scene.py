@@ -10,8 +10,11 @@ radius R: the farthest vertex from c), y up:
   (1, -0.5, -1) (E = 0.6, from the camera's left); rim: a spot light at c + R (-1.5, 2.5, -3.5)
   aimed at c (E = 2, cutoff 30 degrees, beam 20);
 - a grey floor (diffuse, kd = 0.5): a 12 R x 12 R plane at the mesh's lowest point;
-- the mesh: an OBJ takes its MTL materials (``materials = "file"``, phong.objmtl); faces without
-  one, and any other format, a grey plastic (phong: kd = 0.5, ks = 0.1, alpha = 40);
+- the mesh: an OBJ takes its MTL materials, a glTF its metallic-roughness ones (``materials =
+  "file"``, phong.objmtl, phong.gltf); faces without one, and any other format, a grey plastic
+  (phong: kd = 0.5, ks = 0.1, alpha = 40);
+- a glTF's own camera and ``KHR_lights_punctual`` lights, where it has them, replace the default
+  camera and the rig;
 - the reference: 256 samples per pixel.
 
 The scene's ``description`` says all this, so the report shows it.
@@ -23,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import objmtl
+from . import gltf, objmtl
 from .scene import SceneError
 
 #: the files a mesh scene is made of, by suffix (any format trimesh reads as a mesh)
@@ -65,26 +68,38 @@ def scene_doc(path) -> dict:
         return (c + r * np.asarray(offset, dtype=np.float64)).tolist()
 
     key, rim = at((2, 3, 3)), at((-1.5, 2.5, -3.5))
-    obj = path.suffix.lower() == ".obj"
-    materials = ("its MTL materials (a grey plastic where it has none)" if obj else "a grey plastic")
+    own = path.suffix.lower() == ".obj" or gltf.is_gltf(path)
+    materials = ("its own materials (a grey plastic where it has none)" if own else "a grey plastic")
     mesh = {"shape": "mesh", "file": str(path.resolve()), "material": "plastic"}
-    if obj:
+    if own:
         mesh["materials"] = "file"
+    cam, file_lights = None, False
+    if gltf.is_gltf(path):
+        doc = gltf.document(path)
+        cam = gltf.camera(doc, path, lambda _: None)
+        file_lights = bool(gltf.lights(doc, path, lambda _: None))
+    description = DESCRIPTION.format(materials=materials)
+    if cam is not None:
+        description = description.replace("a default camera framing its bounding sphere", "the file's camera")
+    if file_lights:
+        description = description.replace("a key point light, a fill directional light and a rim spot light",
+                                          "the file's lights")
+    rig = [
+        {"type": "point", "position": key, "intensity": 2.5 * _d2(key, c)},
+        {"type": "directional", "direction": [1.0, -0.5, -1.0], "irradiance": 0.6},
+        {"type": "spot", "position": rim, "target": c.tolist(), "intensity": 2.0 * _d2(rim, c), "cutoff": 30.0,
+         "beam": 20.0},
+    ]
     return {
-        "name": path.stem, "description": DESCRIPTION.format(materials=materials),
-        "camera": {"eye": (c + view * distance).tolist(), "target": c.tolist(), "fov": FOV, "width": SIZE,
-                   "height": SIZE},
+        "name": path.stem, "description": description,
+        "camera": cam or {"eye": (c + view * distance).tolist(), "target": c.tolist(), "fov": FOV, "width": SIZE,
+                          "height": SIZE},
         "reference": {"spp": 256},
         "material": [{"name": "plastic", "bsdf": "phong", "diffuse": 0.5, "specular": 0.1, "exponent": 40},
                      {"name": "floor", "bsdf": "diffuse", "diffuse": 0.5}],
         "object": [mesh, {"shape": "plane", "center": [float(c[0]), floor, float(c[2])], "normal": [0, 1, 0],
                           "size": [12 * r, 12 * r], "material": "floor"}],
-        "light": [
-            {"type": "point", "position": key, "intensity": 2.5 * _d2(key, c)},
-            {"type": "directional", "direction": [1.0, -0.5, -1.0], "irradiance": 0.6},
-            {"type": "spot", "position": rim, "target": c.tolist(), "intensity": 2.0 * _d2(rim, c), "cutoff": 30.0,
-             "beam": 20.0},
-        ],
+        "light": [] if file_lights else rig,
     }
 
 

@@ -132,7 +132,7 @@ def _parts(path: str, size: int, mtime: int):
     import trimesh
     loaded = load(path, "scene")
     out: dict[str, list] = {}
-    for g in loaded.geometry.values():
+    for g in loaded.dump(concatenate=False):     # each placed by its node's world transform
         if not isinstance(g, trimesh.Trimesh) or len(g.faces) == 0:
             continue
         material = getattr(g.visual, "material", None)

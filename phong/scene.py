@@ -27,7 +27,7 @@ LOBES = ("phong", "blinn-phong")
 #: how a material becomes the model's coefficients: phong.materials' mapping, or the harness's fit
 PHONG_PARAMETERS = ("mapped", "fitted")
 DIELECTRICS = ("dielectric", "thindielectric", "roughdielectric")
-BSDFS = ("phong", "diffuse", "roughplastic", "roughconductor") + DIELECTRICS
+BSDFS = ("phong", "diffuse", "roughplastic", "roughconductor") + DIELECTRICS + ("principled",)
 SHAPES = ("sphere", "plane", "box", "cylinder", "torus", "mesh")
 NORMALS = ("smooth", "face", "analytic")
 #: where a mesh's materials come from: the object's ``material``, or the file's own (OBJ + MTL)
@@ -162,6 +162,8 @@ class Material:
     eta: Color | None = None
     k: Color | None = None
     interior: Medium | None = None     # a dielectric's interior medium (``interior = "NAME"``)
+    metallic: float = 0.0              # principled (glTF's metallic-roughness): in [0, 1]
+    roughness: float = 0.5             # principled: perceptual roughness in [0, 1] (GGX alpha = roughness^2)
     # textures (phong.textures.TextureMap): the colour of diffuse / specular / ambient above is then the
     # texture's mean, what every part of the harness that cannot see texels takes
     diffuse_map: object = None

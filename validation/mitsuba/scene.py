@@ -16,6 +16,8 @@ The mapping (the physics conventions of README.md, side by side):
 - bsdf phong (kd, ks, alpha): the ``phong`` plugin (validation/mitsuba/bsdf.py), ``diffuse``,
   ``specular``, ``exponent``;
 - bsdf diffuse (kd): ``diffuse``, ``reflectance`` = kd;
+- bsdf principled (base colour, metallic, roughness): ``principled``, ``base_color``, ``metallic``,
+  ``roughness``, ``specular`` = 0.5 (F0 = 0.04, ior 1.5); a texture is a ``bitmap`` (any colour slot);
 - bsdf roughplastic: ``roughplastic``, ``diffuse_reflectance``, ``alpha``, ``distribution``,
   ``int_ior`` = ior, ``ext_ior`` = 1 (the native F0 assumes vacuum outside);
 - bsdf roughconductor: ``roughconductor``, ``alpha``, ``distribution``, ``material`` = name, or
@@ -189,12 +191,15 @@ def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
         p = phong_params(m)
         ks = p.ks if specular else (0.0, 0.0, 0.0)
         plugin = "blinnphong" if materials == "blinnphong" else "phong"
-        kd_map = m.diffuse_map if m.bsdf in ("phong", "diffuse", "roughplastic") else None
+        kd_map = m.diffuse_map if m.bsdf in ("phong", "diffuse", "roughplastic", "principled") else None
         ks_map = m.specular_map if (m.bsdf == "phong" and specular) else None
         return {"type": plugin, "diffuse": texture_spec(kd_map) if kd_map is not None else list(p.kd),
                 "specular": texture_spec(ks_map) if ks_map is not None else list(ks), "exponent": p.alpha}
     if m.bsdf == "diffuse":
         return {"type": "diffuse", "reflectance": _reflectance(m.diffuse, m.diffuse_map)}
+    if m.bsdf == "principled":
+        return {"type": "principled", "base_color": _reflectance(m.diffuse, m.diffuse_map),
+                "metallic": float(m.metallic), "roughness": float(m.roughness), "specular": 0.5}
     if m.bsdf == "roughplastic":
         return {"type": "roughplastic", "distribution": m.distribution, "alpha": float(m.alpha),
                 "int_ior": float(m.ior), "ext_ior": 1.0,

@@ -1,0 +1,150 @@
+"""glTF 2.0 (``.gltf`` / ``.glb``): materials, lights and the camera of a file whose meshes trimesh reads.
+
+trimesh reads the meshes with their node transforms (phong.objmtl.scene_parts groups their
+triangles by material name). This module reads the rest from the file's JSON (a ``.glb``'s JSON
+chunk), at full float precision:
+
+- a material's ``pbrMetallicRoughness`` becomes ``bsdf = "principled"`` (Mitsuba's ``principled``
+  is the truth; the native side maps it to Phong, phong.materials.principled_params):
+  ``baseColorFactor`` -> diffuse (base colour, alpha ignored), ``metallicFactor`` -> metallic,
+  ``roughnessFactor`` -> roughness (defaults 1, 1, 1 as glTF says). Named in a warning and ignored:
+  ``baseColorTexture``, ``metallicRoughnessTexture``, ``normalTexture``, ``occlusionTexture``,
+  ``emissiveTexture``, an ``emissiveFactor`` other than 0 (no mesh emitters), ``alphaMode`` other
+  than OPAQUE, and extensions;
+- ``KHR_lights_punctual`` lights at their nodes' world transforms (a light shines along its node's
+  -z). glTF's units are photometric: point and spot ``intensity`` in candela (lm/sr), directional
+  in lux (lm/m^2); they become W/sr and W/m^2 through the luminous efficacy of 683 lm/W (that of
+  555 nm light: exact for a green-yellow light, a convention for any other colour):
+  I = colour x intensity / 683. A spot's ``outerConeAngle`` is the cutoff and ``innerConeAngle``
+  the beam (radians to degrees; glTF's smooth falloff between them becomes Mitsuba's linear one);
+  ``range`` is ignored (a physical light has none);
+- the first camera used by a node: ``yfov`` (radians) the vertical field of view, ``aspectRatio``
+  the width over 128 pixels of height, the node's position the eye, its -z the view, its +y up.
+"""
+from __future__ import annotations
+
+import json
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+
+LUMENS_PER_WATT = 683.0
+SUFFIXES = (".gltf", ".glb")
+CAMERA_HEIGHT = 128
+
+
+def is_gltf(path) -> bool:
+    return Path(path).suffix.lower() in SUFFIXES
+
+
+def document(path) -> dict:
+    """The glTF JSON of a ``.gltf`` file or of a ``.glb``'s first (JSON) chunk."""
+    data = Path(path).read_bytes()
+    if data[:4] == b"glTF":
+        length, kind = struct.unpack_from("<I4s", data, 12)
+        if kind != b"JSON":
+            raise ValueError("a .glb whose first chunk is not JSON")
+        data = data[20:20 + length]
+    return json.loads(data.decode("utf-8"))
+
+
+def _matrix(node: dict) -> np.ndarray:
+    if "matrix" in node:
+        return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T     # column-major
+    t = np.asarray(node.get("translation", (0, 0, 0)), dtype=np.float64)
+    x, y, z, w = node.get("rotation", (0, 0, 0, 1))
+    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    m = np.eye(4)
+    m[:3, :3] = r @ np.diag(node.get("scale", (1, 1, 1)))
+    m[:3, 3] = t
+    return m
+
+
+def world_nodes(doc: dict):
+    """(node index, world matrix) of every node of the default scene, parents first."""
+    nodes = doc.get("nodes", [])
+    scenes = doc.get("scenes", [{"nodes": list(range(len(nodes)))}])
+    roots = scenes[doc.get("scene", 0)].get("nodes", []) if scenes else []
+    stack = [(i, np.eye(4)) for i in reversed(roots)]
+    while stack:
+        i, parent = stack.pop()
+        m = parent @ _matrix(nodes[i])
+        yield i, m
+        stack.extend((c, m) for c in reversed(nodes[i].get("children", [])))
+
+
+def materials(doc: dict, path, warn) -> dict[str, dict]:
+    """Material name -> the scene-file table of its principled material (module docstring)."""
+    out = {}
+    for i, m in enumerate(doc.get("materials", [])):
+        name = m.get("name") or f"material{i}"
+        pbr = m.get("pbrMetallicRoughness", {})
+        base = pbr.get("baseColorFactor", [1, 1, 1, 1])
+        ignored = [k for k in ("baseColorTexture", "metallicRoughnessTexture") if k in pbr]
+        ignored += [k for k in ("normalTexture", "occlusionTexture", "emissiveTexture") if k in m]
+        if any(float(x) > 0 for x in m.get("emissiveFactor", (0, 0, 0))):
+            ignored.append("emissiveFactor")
+        if m.get("alphaMode", "OPAQUE") != "OPAQUE":
+            ignored.append(f"alphaMode {m['alphaMode']}")
+        ignored += [f"extension {k}" for k in m.get("extensions", {})]
+        if ignored:
+            warn(f"{path}: material {name!r}: ignored {', '.join(ignored)} (read: base colour, metallic, roughness)")
+        out[name] = {"bsdf": "principled", "diffuse": [float(x) for x in base[:3]],
+                     "metallic": float(pbr.get("metallicFactor", 1.0)),
+                     "roughness": float(pbr.get("roughnessFactor", 1.0))}
+    return out
+
+
+def lights(doc: dict, path, warn) -> list[dict]:
+    """The KHR_lights_punctual lights as scene-file light tables (module docstring)."""
+    defined = doc.get("extensions", {}).get("KHR_lights_punctual", {}).get("lights", [])
+    out = []
+    for i, m in world_nodes(doc):
+        ref = doc["nodes"][i].get("extensions", {}).get("KHR_lights_punctual")
+        if ref is None:
+            continue
+        light = defined[ref["light"]]
+        power = [float(c) * float(light.get("intensity", 1.0)) / LUMENS_PER_WATT for c in light.get("color", (1, 1, 1))]
+        position = m[:3, 3].tolist()
+        forward = -m[:3, 2] / max(np.linalg.norm(m[:3, 2]), 1e-30)
+        if "range" in light:
+            warn(f"{path}: light {light.get('name', ref['light'])!r}: range ignored (a physical light has none)")
+        kind = light.get("type")
+        if kind == "directional":
+            out.append({"type": "directional", "direction": forward.tolist(), "irradiance": power})
+        elif kind == "point":
+            out.append({"type": "point", "position": position, "intensity": power})
+        elif kind == "spot":
+            spot = light.get("spot", {})
+            outer = math.degrees(float(spot.get("outerConeAngle", math.pi / 4)))
+            inner = min(math.degrees(float(spot.get("innerConeAngle", 0.0))), outer)
+            out.append({"type": "spot", "position": position, "target": (m[:3, 3] + forward).tolist(),
+                        "intensity": power, "cutoff": outer, "beam": inner})
+        else:
+            warn(f"{path}: light of type {kind!r} ignored")
+    return out
+
+
+def camera(doc: dict, path, warn) -> dict | None:
+    """The first camera used by a node, as a scene-file [camera] table (None when there is none)."""
+    for i, m in world_nodes(doc):
+        c = doc["nodes"][i].get("camera")
+        if c is None:
+            continue
+        cam = doc["cameras"][c]
+        if cam.get("type") != "perspective":
+            warn(f"{path}: camera {c} is {cam.get('type')!r}, not perspective: the default camera instead")
+            return None
+        p = cam["perspective"]
+        aspect = float(p.get("aspectRatio", 1.0))
+        eye = m[:3, 3]
+        forward = -m[:3, 2] / max(np.linalg.norm(m[:3, 2]), 1e-30)
+        up = m[:3, 1] / max(np.linalg.norm(m[:3, 1]), 1e-30)
+        return {"eye": eye.tolist(), "target": (eye + forward).tolist(), "up": up.tolist(),
+                "fov": math.degrees(float(p["yfov"])), "height": CAMERA_HEIGHT,
+                "width": max(1, round(CAMERA_HEIGHT * aspect))}
+    return None
