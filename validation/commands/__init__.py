@@ -10,6 +10,7 @@
     phong-validate bench | sweep ...
     phong-validate fit SCENE_OR_DIR... -o DIR                 # the best Phong each material allows
     phong-validate atlas -o DIR                               # errors against roughness, per family
+    phong-validate export SCENE --format gltf|obj -o DIR      # the scene as standard assets
 
 Each subcommand is a module of this package, listed in :data:`SUBCOMMANDS` as
 ``name: one-line help``; the module provides ``add_arguments(parser)`` and ``command(args) -> int``.
@@ -49,6 +50,7 @@ SUBCOMMANDS: dict[str, str] = {
     "dashboard": "the regression dashboard of a history: every series over commits, its change points, a static site",
     "accept": "mark a change as intended: the run becomes the new baseline of the scene's series",
     "history": "backfill a history: run the suite at each first-parent commit of A..B, each in its own worktree",
+    "export": "write a scene as standard assets (glTF 2.0 or OBJ + MTL) for other renderers",
 }
 
 #: bad input or environment: one line and exit status 2
