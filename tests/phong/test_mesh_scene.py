@@ -81,3 +81,20 @@ def test_every_real_mesh_renders_lit_without_nan(name):
     assert np.isfinite(f.image).all()
     on_mesh = f.buffers["object"] == 0
     assert on_mesh.sum() > 30 and f.image[on_mesh].max() > 0.05
+
+
+def test_phong_validate_run_takes_a_mesh_alone(tetra, tmp_path):
+    """`phong-validate run tetra.obj`: a page that states the default scene, a verdict, the
+    stability checks and finite images (tiny: 8 reference samples, one timing run)."""
+    import json
+
+    from validation.commands import main as phong_validate
+    out = tmp_path / "report"
+    status = phong_validate(["run", str(tetra), "-o", str(out), "--spp", "8", "--timing-runs", "1"])
+    assert status in (0, 1)                       # a verdict, never bad input (2) or a crash
+    (s,) = json.loads((out / "metrics.json").read_text())["scenes"]
+    assert s["name"] == "tetra" and s["verdict"] in ("pass", "fail", "diverges")
+    assert "A mesh alone" in s["description"] and "A mesh alone" in (out / s["page"]).read_text()
+    assert s["stability"]["verdict"] in ("pass", "fail") and s["stability"]["checks"]
+    for f in s["files"]["renders"].values():
+        assert np.isfinite(phong.read_exr(out / s["slug"] / f["exr"])).all()
