@@ -13,7 +13,10 @@ Primitives (local frame, then the object's ``center``, then its transform):
 - cylinder: ``radius``, ``height`` along +y, 8 * 2^s sections, capped, caps with their own vertices;
 - torus: ``major_radius`` R in the xz plane, ``minor_radius`` r, 8 * 2^s x 4 * 2^s sections;
 - mesh: any file trimesh reads, path relative to the scene file; its zero-area triangles are dropped
-  (:func:`drop_degenerate`).
+  (:func:`drop_degenerate`); ``part`` takes only the faces of one material (phong.objmtl).
+
+A textured object also gets texture coordinates (``Mesh.uv``): a mesh file's own, the
+primitives' parametrizations of phong.uv, its vertices split at uv seams.
 
 Normals: ``smooth`` is the area-weighted average of the faces around a vertex (n_v = normalize(
 sum_f A_f n_f)); ``face`` gives every triangle its own vertices with the face normal; ``analytic``

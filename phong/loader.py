@@ -8,7 +8,10 @@ negative radiometric quantities, zero-length directions, an up vector parallel t
 Media (``[[medium]]``, the interior of a dielectric): an unknown medium or preset name, a medium on
 a material that is not a (thick) dielectric, a negative or huge coefficient, |g| >= 1, and a preset
 given together with its own coefficients are errors too. Mesh files are only checked to exist here;
-:mod:`phong.geometry` reads them.
+:mod:`phong.geometry` reads them, except that a mesh with ``materials = "file"`` is read here to
+become one object per material group (phong.mesh_materials; what it ignores goes to
+``Scene.warnings``). A material colour may be ``{ texture = ... }`` (phong.textures, read and
+checked here). A mesh file given as the scene itself is :func:`scene_of_mesh` (phong.mesh_scene).
 """
 from __future__ import annotations
 
