@@ -64,7 +64,7 @@ def scene_files(paths) -> list[Path]:
         if p.is_dir():
             found = sorted(q for q in p.iterdir() if q.is_file() and (q.suffix == ".toml" or mesh_scene.is_mesh(q)))
             if not found:
-                raise CliError(f"{p}: no *.toml scene files or mesh files in this folder")
+                raise CliError(f"{p}: no *.toml scene files in this folder (nor mesh files)")
             out.extend(found)
         elif p.is_file():
             out.append(p)

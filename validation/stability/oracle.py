@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from phong import camera, geometry, lights
+from phong import camera, geometry, lights, textures
 from phong.materials import phong_params
 from phong.scene import AreaLight, DirectionalLight, PointLight, SphereLight, SpotLight
 
@@ -128,7 +128,8 @@ def reflect(scene, p, n, ng, b, params, model):
 
 
 def material_arrays(scene, geo, obj):
-    ps = [phong_params(scene.material(o.material)) for o in scene.objects]
+    ps = [textures.per_texel(phong_params(scene.material(o.material)), scene.material(o.material))
+          for o in scene.objects]
     kd = np.array([p.kd for p in ps])[obj]
     ks = np.array([p.ks for p in ps])[obj]
     alpha = np.array([p.alpha for p in ps])[obj][..., None]
@@ -170,5 +171,50 @@ def shade(scene, triangle, shading="phong", model="physical"):
         fng = unit(np.cross(P[geo.faces[:, 1]] - P[geo.faces[:, 0]], P[geo.faces[:, 2]] - P[geo.faces[:, 0]]))
         tt = reflect(scene, c, fng, fng, unit(eye - c), material_arrays(scene, geo, geo.face_object), model)
         terms = [x[tri] for x in tt]
+    if geo.uv is not None:
+        uv = np.sum(lam * geo.uv[f], 1)
+        # each term times its coefficient's texel at the pixel: for Gouraud the interpolated
+        # lighting, for flat the triangle's, modulated per pixel as the renderer does
+        terms = [t * texel_factor(scene, obj, uv, slot)
+                 for t, slot in zip(terms, ("ambient", "diffuse", "specular"), strict=True)]
     out[mask] = terms[0] + terms[1] + terms[2]
+    return out
+
+
+def _wrap(i, n: int, mode: str):
+    if mode == "clamp":
+        return np.clip(i, 0, n - 1)
+    if mode == "mirror":
+        i = np.mod(i, 2 * n)
+        return np.where(i >= n, 2 * n - 1 - i, i)
+    return np.mod(i, n)
+
+
+def texel(t, uv) -> np.ndarray:
+    """(N, 3) float64 texel colours of texture ``t`` at uv (N, 2): texel centres at half-integers,
+    uv (0, 0) the image's top-left; nearest takes floor(uv res), bilinear weights the four texels
+    around uv res - 1/2; indices wrapped by ``t.wrap``."""
+    a = textures.texels(t).astype(np.float64)
+    h, w = a.shape[:2]
+    x, y = uv[:, 0] * w, uv[:, 1] * h
+    if t.filter == "nearest":
+        return a[_wrap(np.floor(y).astype(np.int64), h, t.wrap), _wrap(np.floor(x).astype(np.int64), w, t.wrap)]
+    x, y = x - 0.5, y - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    xs = [_wrap(x0, w, t.wrap), _wrap(x0 + 1, w, t.wrap)]
+    ys = [_wrap(y0, h, t.wrap), _wrap(y0 + 1, h, t.wrap)]
+    return ((1 - fy) * ((1 - fx) * a[ys[0], xs[0]] + fx * a[ys[0], xs[1]])
+            + fy * ((1 - fx) * a[ys[1], xs[0]] + fx * a[ys[1], xs[1]]))
+
+
+def texel_factor(scene, obj, uv, slot: str) -> np.ndarray:
+    """(N, 3): the texel that multiplies ``slot``'s term at each point (1 where the slot has no texture)."""
+    out = np.ones((len(obj), 3))
+    for i, o in enumerate(scene.objects):
+        t = textures.slots(scene.material(o.material))[slot]
+        on = obj == i
+        if t is not None and on.any():
+            out[on] = texel(t, uv[on])
     return out

@@ -93,3 +93,19 @@ def test_the_phong_plugin_reads_textures(folder):
     scene = _scene(folder, [sphere(subdivisions=4)], {"texture": "grad.png"}, bsdf="phong", name="phong")
     a, _, _ = _agree(scene, materials="phong")
     assert a.passed, a.note
+
+
+@pytest.mark.parametrize("shading", ["phong", "gouraud", "flat"])
+@pytest.mark.parametrize("wrap, filter", [("repeat", "bilinear"), ("mirror", "nearest"), ("clamp", "bilinear")])
+def test_the_float64_oracle_reads_textures_as_the_renderer(folder, shading, wrap, filter):
+    """The stability checks' float64 oracle looks texels up on its own (numpy): the float32
+    renderer matches it in every shading, filter and wrap mode (uv outside [0, 1] on the quad)."""
+    from validation.stability import oracle
+    scene = _scene(folder, [{"shape": "mesh", "file": "quad.obj", "material": "m"}],
+                   {"texture": "grad.png", "wrap": wrap, "filter": filter}, name=f"oracle-{wrap}")
+    frame = phong.render(scene, shading=shading, buffers=True)
+    want = oracle.shade(scene, frame.buffers["triangle"], shading)
+    lit = frame.buffers["triangle"] >= 0
+    # nearest texels: a pixel centre within float32 rounding of a texel edge may take either texel
+    close = np.isclose(frame.image, want, rtol=1e-4, atol=1e-6).all(-1)
+    assert lit.sum() > 500 and close[lit].mean() > (0.995 if filter == "nearest" else 0.9999)
