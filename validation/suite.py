@@ -99,12 +99,28 @@ def absolute(scene: Scene) -> Scene:
     """The scene with its file's and its mesh files' paths absolute (against this process's working
     directory), for a worker whose working directory is another."""
     objects = tuple(dataclasses.replace(o, file=_abs(o.file)) if o.file is not None else o for o in scene.objects)
-    return dataclasses.replace(scene, path=_abs(scene.path), objects=objects)
+    materials = tuple(_absolute_maps(m) for m in scene.materials)
+    return dataclasses.replace(scene, path=_abs(scene.path), objects=objects, materials=materials)
+
+
+_MAPS = ("diffuse_map", "specular_map", "ambient_map")
+
+
+def _absolute_maps(m):
+    """A material with its textures' paths absolute."""
+    maps = {k: dataclasses.replace(t, path=_abs(t.path)) for k in _MAPS if (t := getattr(m, k)) is not None}
+    return dataclasses.replace(m, **maps) if maps else m
+
+
+def _texture_paths(scene: Scene) -> list:
+    return [t.path for m in scene.materials for k in _MAPS if (t := getattr(m, k)) is not None]
 
 
 def file_digests(scene: Scene, file=None) -> dict[str, str]:
-    """{absolute path: SHA-256} of the scene file (``file``, else the scene's own) and its mesh files."""
-    paths = [file if file is not None else scene.path, *(o.file for o in scene.objects if o.file is not None)]
+    """{absolute path: SHA-256} of the scene file (``file``, else the scene's own), its mesh files
+    and its textures."""
+    paths = [file if file is not None else scene.path, *(o.file for o in scene.objects if o.file is not None),
+             *_texture_paths(scene)]
     return {str(_abs(p)): file_digest(p) for p in dict.fromkeys(paths) if p is not None}
 
 

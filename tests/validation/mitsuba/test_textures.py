@@ -5,6 +5,7 @@ uv (0, 0) at the image's top-left, and the ``phong`` plugin (the ladder's BRDF-m
 textures too."""
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -109,3 +110,19 @@ def test_the_float64_oracle_reads_textures_as_the_renderer(folder, shading, wrap
     # nearest texels: a pixel centre within float32 rounding of a texel edge may take either texel
     close = np.isclose(frame.image, want, rtol=1e-4, atol=1e-6).all(-1)
     assert lit.sum() > 500 and close[lit].mean() > (0.995 if filter == "nearest" else 0.9999)
+
+
+def test_a_worker_gets_absolute_texture_paths_and_their_digests(folder, monkeypatch):
+    """For a cluster worker (another working directory): the textures' paths made absolute, and
+    their bytes among the files the worker must hold."""
+    from validation import suite
+    from validation.store import file_digest
+    monkeypatch.chdir(folder.parent)
+    (folder / "rel.toml").write_text('[camera]\n[[material]]\nname = "m"\nbsdf = "diffuse"\n'
+                                     'diffuse = { texture = "grad.png" }\n'
+                                     '[[object]]\nshape = "sphere"\nmaterial = "m"\n')
+    scene = phong.load_scene(Path(folder.name) / "rel.toml")
+    assert not scene.materials[0].diffuse_map.path.is_absolute()
+    moved = suite.absolute(scene)
+    assert moved.materials[0].diffuse_map.path == folder / "grad.png"
+    assert suite.file_digests(scene)[str(folder / "grad.png")] == file_digest(folder / "grad.png")
