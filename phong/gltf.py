@@ -7,8 +7,13 @@ chunk), at full float precision:
 - a material's ``pbrMetallicRoughness`` becomes ``bsdf = "principled"`` (Mitsuba's ``principled``
   is the truth; the native side maps it to Phong, phong.materials.principled_params):
   ``baseColorFactor`` -> diffuse (base colour, alpha ignored), ``metallicFactor`` -> metallic,
-  ``roughnessFactor`` -> roughness (defaults 1, 1, 1 as glTF says). Named in a warning and ignored:
-  ``baseColorTexture``, ``metallicRoughnessTexture``, ``normalTexture``, ``occlusionTexture``,
+  ``roughnessFactor`` -> roughness (defaults 1, 1, 1 as glTF says), ``baseColorTexture`` -> a
+  texture of the base colour (sRGB, bilinear, repeat; an image inside a ``.glb`` is copied once
+  to ``$PHONG_CACHE/textures/<its SHA-256>``, a file the ``.gltf`` names is read where it is); the
+  texture's mean then stands for the base colour wherever texels are not seen, times
+  ``baseColorFactor`` only where that is white (a factor that tints a texture is named in a
+  warning and ignored). Named in a warning and ignored:
+  ``metallicRoughnessTexture``, ``normalTexture``, ``occlusionTexture``,
   ``emissiveTexture``, an ``emissiveFactor`` other than 0 (no mesh emitters), ``alphaMode`` other
   than OPAQUE, and extensions;
 - ``KHR_lights_punctual`` lights at their nodes' world transforms (a light shines along its node's
@@ -23,8 +28,10 @@ chunk), at full float precision:
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
 import struct
 from pathlib import Path
 
@@ -41,13 +48,48 @@ def is_gltf(path) -> bool:
 
 def document(path) -> dict:
     """The glTF JSON of a ``.gltf`` file or of a ``.glb``'s first (JSON) chunk."""
+    return _chunks(path)[0]
+
+
+def _chunks(path) -> tuple[dict, bytes]:
+    """(JSON, the binary chunk or b"") of a ``.gltf`` / ``.glb``."""
     data = Path(path).read_bytes()
+    binary = b""
     if data[:4] == b"glTF":
         length, kind = struct.unpack_from("<I4s", data, 12)
         if kind != b"JSON":
             raise ValueError("a .glb whose first chunk is not JSON")
+        rest = data[20 + length:]
+        if len(rest) >= 8 and rest[4:8] == b"BIN\x00":
+            binary = rest[8:8 + struct.unpack_from("<I", rest, 0)[0]]
         data = data[20:20 + length]
-    return json.loads(data.decode("utf-8"))
+    return json.loads(data.decode("utf-8")), binary
+
+
+def cache_root() -> Path:
+    env = os.environ.get("PHONG_CACHE")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "phong-validation"
+
+
+def _image_file(doc: dict, path: Path, index: int) -> Path | None:
+    """The file of texture ``index``'s image: a ``.gltf``'s uri beside it, or a ``.glb``'s
+    embedded bytes copied once to the cache (named by their SHA-256)."""
+    texture = doc.get("textures", [])[index]
+    image = doc.get("images", [])[texture["source"]]
+    if "uri" in image and not image["uri"].startswith("data:"):
+        return path.parent / image["uri"]
+    if "bufferView" not in image:
+        return None
+    view = doc["bufferViews"][image["bufferView"]]
+    data = _chunks(path)[1][view.get("byteOffset", 0):view.get("byteOffset", 0) + view["byteLength"]]
+    suffix = {"image/png": ".png", "image/jpeg": ".jpg"}.get(image.get("mimeType"), ".png")
+    out = cache_root() / "textures" / f"{hashlib.sha256(data).hexdigest()}{suffix}"
+    if not out.is_file():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, out)
+    return out
 
 
 def _matrix(node: dict) -> np.ndarray:
@@ -84,7 +126,15 @@ def materials(doc: dict, path, warn) -> dict[str, dict]:
         name = m.get("name") or f"material{i}"
         pbr = m.get("pbrMetallicRoughness", {})
         base = pbr.get("baseColorFactor", [1, 1, 1, 1])
-        ignored = [k for k in ("baseColorTexture", "metallicRoughnessTexture") if k in pbr]
+        ignored = [k for k in ("metallicRoughnessTexture",) if k in pbr]
+        texture = None
+        if "baseColorTexture" in pbr:
+            texture = _image_file(doc, Path(path), pbr["baseColorTexture"]["index"])
+            if texture is None or not texture.is_file():
+                warn(f"{texture or path}: texture file not found (baseColorTexture of material {name!r}); no texture")
+                texture = None
+            elif any(float(x) != 1.0 for x in base[:3]):
+                ignored.append("baseColorFactor (tinting a baseColorTexture)")
         ignored += [k for k in ("normalTexture", "occlusionTexture", "emissiveTexture") if k in m]
         if any(float(x) > 0 for x in m.get("emissiveFactor", (0, 0, 0))):
             ignored.append("emissiveFactor")
@@ -95,7 +145,7 @@ def materials(doc: dict, path, warn) -> dict[str, dict]:
             warn(f"{path}: material {name!r}: ignored {', '.join(ignored)} (read: base colour, metallic, roughness)")
         out[name] = {"bsdf": "principled", "diffuse": [float(x) for x in base[:3]],
                      "metallic": float(pbr.get("metallicFactor", 1.0)),
-                     "roughness": float(pbr.get("roughnessFactor", 1.0))}
+                     "roughness": float(pbr.get("roughnessFactor", 1.0)), "texture": texture}
     return out
 
 

@@ -60,9 +60,10 @@ def expand(obj: Object, scene_file, key: str, materials: dict, warn) -> tuple[li
                 continue
             material = _unique(f"{path.stem}:{name}", materials)
             t = pbr[name]
-            materials[material] = Material(material, "principled", diffuse=tuple(t["diffuse"]),
+            tex = textures.load(t["texture"], file=scene_file, key=f"{key}.file") if t["texture"] else None
+            materials[material] = Material(material, "principled", diffuse=tex.mean if tex else tuple(t["diffuse"]),
                                            metallic=min(max(t["metallic"], 0.0), 1.0),
-                                           roughness=min(max(t["roughness"], 0.0), 1.0))
+                                           roughness=min(max(t["roughness"], 0.0), 1.0), diffuse_map=tex)
             objects.append(dataclasses.replace(obj, part=name, material=material))
         return objects, lights
     m4 = geometry.matrix(obj.transform)

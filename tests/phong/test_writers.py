@@ -89,3 +89,31 @@ def test_export_command_writes_inside_its_folder(scene, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "scene.toml"]
     assert phong_validate(["export", str(tmp_path / "none.toml"), "--format", "obj", "-o", str(tmp_path)]) == 2
     assert "none.toml: file not found" in capsys.readouterr().err
+
+
+def test_a_textured_glb_keeps_its_base_colour_texture_upright(tmp_path, monkeypatch):
+    """A .glb written by trimesh with a base-colour texture (glTF uv, (0, 0) at the image's
+    top-left): the embedded image is cached by content and drawn upright."""
+    import trimesh
+    from PIL import Image
+    monkeypatch.setenv("PHONG_CACHE", str(tmp_path / "cache"))
+    a = np.zeros((2, 2, 3), np.uint8)
+    a[0, 0], a[0, 1], a[1, 0], a[1, 1] = (255, 0, 0), (0, 255, 0), (0, 0, 255), (255, 255, 255)
+    quad = trimesh.Trimesh([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
+    material = trimesh.visual.material.PBRMaterial(name="tex", baseColorTexture=Image.fromarray(a),
+                                                   metallicFactor=0.0, roughnessFactor=1.0)
+    quad.visual = trimesh.visual.TextureVisuals(uv=[[0, 0], [1, 0], [1, 1], [0, 1]], material=material)
+    trimesh.Scene(quad).export(tmp_path / "quad.glb")
+    doc = {"camera": {"eye": [0, 0, 3], "fov": 40, "width": 32, "height": 32},
+           "object": [{"shape": "mesh", "file": "quad.glb", "materials": "file"}],
+           "light": [{"type": "directional", "direction": [0, 0, -1], "irradiance": math.pi}]}
+    s = phong.parse_scene(doc, tmp_path / "scene.toml")
+    m = s.material(s.objects[0].material)
+    assert m.bsdf == "principled" and m.diffuse_map is not None
+    assert m.diffuse_map.path.parent == tmp_path / "cache" / "textures" and m.diffuse_map.path.stem == \
+        m.diffuse_map.digest
+    img = phong.render(s)
+    # the quadrants' colours (bilinear filtering and the principled mapping's grey specular blur them)
+    for (y, x), rgb in {(10, 10): (1, 0, 0), (10, 22): (0, 1, 0), (22, 10): (0, 0, 1), (22, 22): (1, 1, 1)}.items():
+        c = img[y, x] / img[y, x].max()
+        assert ((c > 0.9) == np.array(rgb, bool)).all() and (c[~np.array(rgb, bool)] < 0.5).all(), ((y, x), c)
