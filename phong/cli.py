@@ -23,6 +23,7 @@ import os
 import sys
 from pathlib import Path
 
+from . import mesh_scene
 from .failures import output_folder, report, step
 from .scene import MAX_IMAGE_SIZE, MAX_SUPERSAMPLE, MODELS, PHONG_PARAMETERS, SHADINGS, one_line
 
@@ -61,13 +62,14 @@ def stops(text: str) -> float:
 
 
 def scene_files(paths) -> list[Path]:
-    """The scene files named, folders expanded to their *.toml files (sorted)."""
+    """The scene files named, folders expanded to their *.toml files and mesh files (a mesh alone
+    is a scene: phong.mesh_scene), sorted."""
     out = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(q for q in p.glob("*.toml") if q.is_file())
+            found = sorted(q for q in p.iterdir() if q.is_file() and (q.suffix == ".toml" or mesh_scene.is_mesh(q)))
             if not found:
-                raise CliError(f"{p}: no *.toml scene files in this folder")
+                raise CliError(f"{p}: no *.toml scene files in this folder (nor mesh files)")
             out.extend(found)
         elif p.is_file():
             out.append(p)
@@ -148,6 +150,8 @@ def render_command(args) -> int:
     for f, outs in _targets(files, args.output):   # validate every scene before writing anything
         with step("loading", f):
             s = inputs.load_scene_file(f, dict(args.defines), args.skip_unsupported)
+        for w in s.warnings:
+            print(f"warning: {w}", file=sys.stderr)
         if any(o.shape == "mesh" for o in s.objects):
             with step("reading the meshes", f):
                 geometry.scene_geometry(s)   # reads the mesh files (cached for the render)

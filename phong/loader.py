@@ -11,17 +11,22 @@ given together with its own coefficients are errors too. Bounds that keep the re
 finite (phong.scene: a roughness whose Phong exponent would pass MAX_EXPONENT, a field of view below
 MIN_FOV or a spot cutoff below MIN_CUTOFF, an albedo above 1, a light whose value times the
 brightest material's peak reflectance passes MAX_RADIANCE) are errors as well. Mesh files are only
-checked to exist here; :mod:`phong.geometry` reads them.
+checked to exist here; :mod:`phong.geometry` reads them, except that a mesh with
+``materials = "file"`` is read here to become one object per material group (phong.mesh_materials;
+what it ignores goes to ``Scene.warnings``). A material colour may be ``{ texture = ... }``
+(phong.textures, read and checked here) or a spectrum (phong.spectra). A mesh file given as the
+scene itself is :func:`scene_of_mesh` (phong.mesh_scene).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tomllib
 from pathlib import Path
 from typing import Any
 
-from . import spectra
+from . import mesh_materials, mesh_scene, spectra, textures
 from .conductors import CONDUCTORS
 from .materials import peak_reflectance
 from .media import PRESETS, preset_coefficients
@@ -30,6 +35,7 @@ from .scene import (
     DIELECTRICS,
     DISTRIBUTIONS,
     INTEGRATORS,
+    MATERIAL_SOURCES,
     MAX_ANISOTROPY,
     MAX_AREA_RESOLUTION,
     MAX_AREA_SAMPLES,
@@ -80,6 +86,7 @@ from .scene import (
     SphereLight,
     SpotLight,
     Transform,
+    one_line,
 )
 from .spectra import SpectralColor
 
@@ -173,10 +180,12 @@ class _Reader:
             out = tuple(x / length for x in out)
         return out
 
-    def color(self, k, default=None, *, required=False, spectrum: str | None = None) -> Color:
+    def color(self, k, default=None, *, required=False, spectrum: str | None = None, texture=False):
         """A colour: a number (grey), [r, g, b], or, where ``spectrum`` names the kind ("emission" or
-        "reflectance"), a spectrum table (phong.spectra): its RGB, carrying the spectrum."""
-        expected = "a non-negative number or [r, g, b]" + (" or a spectrum table" if spectrum else "")
+        "reflectance"), a spectrum table (phong.spectra): its RGB, carrying the spectrum; where
+        ``texture``, also ``{ texture = "file.png", filter, wrap, raw }`` (a phong.textures.TextureMap)."""
+        expected = "a non-negative number or [r, g, b]" + (" or a spectrum table" if spectrum else "") \
+            + (" (or { texture = ... })" if texture else "")
         if k not in self.table:
             if required:
                 self.fail(k, f"missing; expected {expected}")
@@ -188,6 +197,8 @@ class _Reader:
             return (x, x, x)
         if isinstance(v, list) and len(v) == 3:
             return tuple(_check_number(self, f"{k}[{i}]", x, 0.0, None, False) for i, x in enumerate(v))
+        if texture and isinstance(v, dict) and ("texture" in v or not spectrum):
+            return _texture(self.sub(k))
         if isinstance(v, dict) and spectrum:
             return _spectrum(_Reader(self.file, v, self.key(k)), spectrum)
         self.fail(k, f"expected {expected}, got {_kind(v)}")
@@ -286,6 +297,25 @@ def _numbers(r: _Reader, k: str) -> list[float]:
         r.fail(k, f"missing; expected a list of numbers, got {_kind(v)}" if v is None
                else f"expected a list of numbers, got {_kind(v)}")
     return [_check_number(r, f"{k}[{i}]", x, None, None, False) for i, x in enumerate(v)]
+
+
+def _texture(r: _Reader) -> textures.TextureMap:
+    """``{ texture = "file", filter = "bilinear", wrap = "repeat", raw = false }``, the file relative
+    to the scene file, read and checked now."""
+    rel = r.string("texture", required=True)
+    path = (Path(r.file).parent / rel) if r.file else Path(rel)
+    t = dict(filter=r.string("filter", "bilinear", choices=textures.FILTERS),
+             wrap=r.string("wrap", "repeat", choices=textures.WRAPS), raw=r.boolean("raw", False))
+    r.done()
+    return textures.load(path, **t, file=r.file, key=r.key("texture"))
+
+
+def _colour_or_map(r: _Reader, k: str, default):
+    """(colour, texture or None) of a material key that may be a texture: a texture's colour is its mean."""
+    c = r.color(k, default, texture=True, spectrum="reflectance")
+    if isinstance(c, textures.TextureMap):
+        return c.mean, c
+    return c, None
 
 
 def _camera(r: _Reader | None, file) -> Camera:
@@ -404,19 +434,27 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
     bsdf = r.string("bsdf", "phong", choices=BSDFS)
     if r.has("interior") and bsdf not in DIELECTRICS:
         r.fail("interior", f"only a dielectric ({', '.join(DIELECTRICS)}) has an interior medium, not {bsdf}")
+    maps = {}
+
+    def colour(k, default):
+        c, maps[f"{k}_map"] = _colour_or_map(r, k, default)
+        return c
     if bsdf in DIELECTRICS:
         m = _dielectric(r, name, bsdf, media)
     elif bsdf == "phong":
-        m = Material(name, bsdf, diffuse=_reflectance(r, "diffuse", (0.5,) * 3),
-                     specular=_reflectance(r, "specular", (0.0,) * 3),
-                     exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=_reflectance(r, "ambient"))
+        m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3), specular=colour("specular", (0.0,) * 3),
+                     exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=colour("ambient", None))
     elif bsdf == "diffuse":
-        m = Material(name, bsdf, diffuse=_albedo(r), ambient=_reflectance(r, "ambient"))
+        m = Material(name, bsdf, diffuse=_albedo(r, colour("diffuse", (0.5,) * 3)), ambient=colour("ambient", None))
+    elif bsdf == "principled":
+        m = Material(name, bsdf, diffuse=_albedo(r, colour("diffuse", (0.5,) * 3)),
+                     metallic=r.number("metallic", 0.0, lo=0.0, hi=1.0),
+                     roughness=r.number("roughness", 0.5, lo=0.0, hi=1.0), ambient=colour("ambient", None))
     elif bsdf == "roughplastic":
-        m = Material(name, bsdf, diffuse=_albedo(r),
+        m = Material(name, bsdf, diffuse=_albedo(r, colour("diffuse", (0.5,) * 3)),
                      alpha=_roughness(r),
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
-                     ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=_reflectance(r, "ambient"))
+                     ior=r.number("ior", 1.49, lo=1.0, hi=MAX_IOR, lo_open=True), ambient=colour("ambient", None))
     else:
         conductor = r.string("conductor", None)
         eta, k = _reflectance(r, "eta"), _reflectance(r, "k")
@@ -434,13 +472,14 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
                      distribution=r.string("distribution", "beckmann", choices=DISTRIBUTIONS),
                      conductor=conductor, eta=eta, k=k, ambient=_reflectance(r, "ambient"))
     r.done()
-    return m
+    maps = {k: t for k, t in maps.items() if t is not None}
+    return dataclasses.replace(m, **maps) if maps else m
 
 
-def _albedo(r: _Reader) -> Color:
-    """The ``diffuse`` of a diffuse or roughplastic material: an albedo, each channel in [0, 1] (Mitsuba's
-    plugins refuse a reflectance above 1; a phong material's kd may pass it, as the classic model's do)."""
-    c = _reflectance(r, "diffuse", (0.5,) * 3)
+def _albedo(r: _Reader, c: Color) -> Color:
+    """``c``, the ``diffuse`` of a diffuse, principled or roughplastic material (a texture's: its mean),
+    checked as an albedo, each channel in [0, 1] (Mitsuba's plugins refuse a reflectance above 1; a
+    phong material's kd may pass it, as the classic model's do)."""
     for i, x in enumerate(c):
         if x > 1.0:
             r.fail(f"diffuse[{i}]" if isinstance(r.table.get("diffuse"), list) else "diffuse",
@@ -512,10 +551,12 @@ def _transform(r: _Reader | None) -> Transform:
     return Transform(translate, axis, angle, scale)
 
 
-def _object(r: _Reader, file, materials: dict[str, Material]) -> Object:
+def _object(r: _Reader, file, materials: dict[str, Material]) -> tuple[Object, bool]:
+    """(the object, whether a mesh takes its file's own materials: ``materials = "file"``)."""
     shape = r.string("shape", required=True, choices=SHAPES)
-    material = r.string("material", required=True)
-    if material not in materials:
+    from_file = shape == "mesh" and r.string("materials", "scene", choices=MATERIAL_SOURCES) == "file"
+    material = r.string("material", None, required=not from_file)
+    if material is not None and material not in materials:
         r.fail("material", f"unknown material {material!r}; defined: {', '.join(materials) or 'none'}")
     normals = r.string("normals", "smooth", choices=NORMALS)
     kw: dict[str, Any] = dict(shape=shape, material=material, normals=normals, name=r.string("name", ""),
@@ -550,7 +591,7 @@ def _object(r: _Reader, file, materials: dict[str, Material]) -> Object:
         if normals == "analytic":
             r.fail("normals", 'analytic normals need a primitive shape; use "smooth" or "face" for a mesh')
     r.done()
-    return Object(**kw)
+    return Object(**kw), from_file
 
 
 def _is_file(path: Path) -> bool:
@@ -665,10 +706,20 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
         if m.name in materials:
             mr.fail("name", f"duplicate material name {m.name!r}")
         materials[m.name] = m
-    objects = tuple(_object(o, file, materials) for o in r.tables("object"))
+    objects, file_lights, warnings = [], [], []
+    for i, o in enumerate(r.tables("object")):
+        obj, from_file = _object(o, file, materials)
+        if from_file:
+            parts, lights = mesh_materials.expand(obj, file, f"object[{i}]", materials, warnings.append)
+            objects.extend(parts)
+            file_lights.extend(x if not isinstance(x, dict) else _light(_Reader(file, x, f"object[{i}].file.light"))
+                               for x in lights)
+        else:
+            objects.append(obj)
+    objects = tuple(objects)
     if not objects:
         r.fail("object", "expected at least one [[object]]")
-    lights = tuple(_light(lr) for lr in r.tables("light"))
+    lights = tuple(_light(lr) for lr in r.tables("light")) + tuple(file_lights)
     ambient = None
     ar = r.sub("ambient")
     if ar is not None:
@@ -677,15 +728,26 @@ def parse_scene(data: dict, file: str | Path | None = None) -> Scene:
     r.done()
     scene = Scene(name=name, description=description, camera=camera, materials=tuple(materials.values()),
                   objects=objects, lights=lights, ambient=ambient, render=render, reference=reference,
-                  effects=effects, shadows=shadows, path=Path(file) if file else None, media=tuple(media.values()))
+                  effects=effects, shadows=shadows, path=Path(file) if file else None, media=tuple(media.values()),
+                  warnings=tuple(one_line(w) for w in dict.fromkeys(warnings)))
     _check_lengths(scene, file)
     _check_radiance(scene, file)
     return scene
 
 
+def scene_of_mesh(path: str | Path) -> Scene:
+    """A mesh file alone as a scene (phong.mesh_scene): default camera, lights, floor and materials."""
+    return parse_scene(mesh_scene.scene_doc(path), Path(path))
+
+
 def load_scene(path: str | Path) -> Scene:
-    """Load and validate a scene file; raises SceneError naming the file and the key."""
+    """Load and validate a scene file (a mesh file, by its suffix, as :func:`scene_of_mesh`);
+    raises SceneError naming the file and the key."""
     path = Path(path)
+    if mesh_scene.is_mesh(path):
+        if not _is_file(path):
+            raise SceneError(path, "", "file not found")
+        return scene_of_mesh(path)
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:

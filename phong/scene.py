@@ -10,7 +10,7 @@ documented in README.md ("The scene format").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 Vec3 = tuple[float, float, float]
@@ -27,9 +27,11 @@ LOBES = ("phong", "blinn-phong")
 #: how a material becomes the model's coefficients: phong.materials' mapping, or the harness's fit
 PHONG_PARAMETERS = ("mapped", "fitted")
 DIELECTRICS = ("dielectric", "thindielectric", "roughdielectric")
-BSDFS = ("phong", "diffuse", "roughplastic", "roughconductor") + DIELECTRICS
+BSDFS = ("phong", "diffuse", "roughplastic", "roughconductor") + DIELECTRICS + ("principled",)
 SHAPES = ("sphere", "plane", "box", "cylinder", "torus", "mesh")
 NORMALS = ("smooth", "face", "analytic")
+#: where a mesh's materials come from: the object's ``material``, or the file's own (OBJ + MTL)
+MATERIAL_SOURCES = ("scene", "file")
 DISTRIBUTIONS = ("beckmann", "ggx")
 INTEGRATORS = ("auto", "direct", "path", "volpath")
 
@@ -171,6 +173,22 @@ class Material:
     eta: Color | None = None
     k: Color | None = None
     interior: Medium | None = None     # a dielectric's interior medium (``interior = "NAME"``)
+    metallic: float = 0.0              # principled (glTF's metallic-roughness): in [0, 1]
+    roughness: float = 0.5             # principled: perceptual roughness in [0, 1] (GGX alpha = roughness^2)
+    # textures (phong.textures.TextureMap): the colour of diffuse / specular / ambient above is then the
+    # texture's mean, what every part of the harness that cannot see texels takes
+    diffuse_map: object = None
+    specular_map: object = None
+    ambient_map: object = None
+
+    @property
+    def textured(self) -> bool:
+        return any(t is not None for t in (self.diffuse_map, self.specular_map, self.ambient_map))
+
+    @property
+    def untextured(self) -> "Material":
+        """The material with each texture replaced by its mean colour (what a fit sees)."""
+        return replace(self, diffuse_map=None, specular_map=None, ambient_map=None) if self.textured else self
 
     @property
     def transmissive(self) -> bool:
@@ -216,6 +234,7 @@ class Object:
     major_radius: float = 1.0          # torus, in the xz plane
     minor_radius: float = 0.25
     file: Path | None = None           # mesh, resolved against the scene file
+    part: str | None = None            # mesh: only the faces of this material of the file (OBJ + MTL)
     transform: Transform = field(default_factory=Transform)
     name: str = ""
     arrays: MeshArrays | None = None   # mesh: its triangles given, not read from ``file``
@@ -321,6 +340,7 @@ class Scene:
     description: str = ""
     path: Path | None = None
     media: tuple[Medium, ...] = ()
+    warnings: tuple[str, ...] = ()     # one-line notes on what was read but not used (phong.objmtl)
     source: Source = field(default_factory=Source)
     approximations: tuple[Approximation, ...] = ()
 

@@ -1,6 +1,7 @@
 """The scenes of a run: named on the command line, loaded and checked before anything renders.
 
-A folder stands for its ``*.toml`` files (not its sub-folders); each file is taken once. Every
+A folder stands for its ``*.toml`` files and its mesh files (a mesh alone is a scene:
+phong.mesh_scene; not its sub-folders); each file is taken once. Every
 scene is checked in full first (its TOML, its mesh files, its Mitsuba translation, a report folder
 of its own: :func:`report_folders`, validation.names.folder_name of its name), so that bad input
 gets exit status 2 before any work is done.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import socket
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -100,6 +102,8 @@ def load_all(files: list[Path], spp: int | None, defines: dict | None = None,
     for f in files:
         own = defines if (Path(f).suffix.lower() in SCENE_SUFFIXES or alone) else None
         scene = load_scene_file(f, own, skip_unsupported, strict=alone)
+        for w in scene.warnings:
+            print(f"warning: {w}", file=sys.stderr)
         check_scene(scene, f, spp)
         loaded.append((f, scene))
     return [SuiteScene(f, scene, folder) for (f, scene), folder in zip(loaded, report_folders(loaded), strict=True)]
@@ -115,13 +119,29 @@ def absolute(scene: Scene) -> Scene:
     """The scene with its file's, its source's and its mesh files' paths absolute (against this
     process's working directory), for a worker whose working directory is another."""
     objects = tuple(dataclasses.replace(o, file=_abs(o.file)) if o.file is not None else o for o in scene.objects)
-    return dataclasses.replace(scene, path=_abs(scene.path), objects=objects,
+    materials = tuple(_absolute_maps(m) for m in scene.materials)
+    return dataclasses.replace(scene, path=_abs(scene.path), objects=objects, materials=materials,
                                source=dataclasses.replace(scene.source, file=_abs(scene.source.file)))
 
 
+_MAPS = ("diffuse_map", "specular_map", "ambient_map")
+
+
+def _absolute_maps(m):
+    """A material with its textures' paths absolute."""
+    maps = {k: dataclasses.replace(t, path=_abs(t.path)) for k in _MAPS if (t := getattr(m, k)) is not None}
+    return dataclasses.replace(m, **maps) if maps else m
+
+
+def _texture_paths(scene: Scene) -> list:
+    return [t.path for m in scene.materials for k in _MAPS if (t := getattr(m, k)) is not None]
+
+
 def file_digests(scene: Scene, file=None) -> dict[str, str]:
-    """{absolute path: SHA-256} of the scene file (``file``, else the scene's own) and its mesh files."""
-    paths = [file if file is not None else scene.path, *(o.file for o in scene.objects if o.file is not None)]
+    """{absolute path: SHA-256} of the scene file (``file``, else the scene's own), its mesh files
+    and its textures."""
+    paths = [file if file is not None else scene.path, *(o.file for o in scene.objects if o.file is not None),
+             *_texture_paths(scene)]
     return {str(_abs(p)): file_digest(p) for p in dict.fromkeys(paths) if p is not None}
 
 

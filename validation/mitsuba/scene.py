@@ -16,6 +16,8 @@ The mapping (the physics conventions of README.md, side by side):
 - bsdf phong (kd, ks, alpha): the ``phong`` plugin (validation/mitsuba/bsdf.py), ``diffuse``,
   ``specular``, ``exponent``;
 - bsdf diffuse (kd): ``diffuse``, ``reflectance`` = kd;
+- bsdf principled (base colour, metallic, roughness): ``principled``, ``base_color``, ``metallic``,
+  ``roughness``, ``specular`` = 0.5 (F0 = 0.04, ior 1.5); a texture is a ``bitmap`` (any colour slot);
 - bsdf roughplastic: ``roughplastic``, ``diffuse_reflectance``, ``alpha``, ``distribution``,
   ``int_ior`` = ior, ``ext_ior`` = 1 (the native F0 assumes vacuum outside);
 - bsdf roughconductor: ``roughconductor``, ``alpha``, ``distribution``, ``material`` = name, or
@@ -170,6 +172,19 @@ def _simulated(m: Material, effects: phong_effects.Effects | None) -> bool:
     return effects.subsurface if m.interior is not None else effects.transmission
 
 
+def texture_spec(t) -> dict:
+    """Mitsuba's ``bitmap`` of a phong.textures.TextureMap: the same file, filter, wrap mode and
+    colour handling (``raw``); ``digest`` (the file's content, for the reference cache) is
+    dropped by :func:`build`."""
+    return {"type": "bitmap", "filename": str(t.path), "filter_type": t.filter, "wrap_mode": t.wrap,
+            "raw": bool(t.raw), "digest": t.digest}
+
+
+def _reflectance(c, t, spectral: bool = False) -> dict:
+    """A colour slot: the texture where there is one, else the colour (its spectrum in a spectral variant)."""
+    return texture_spec(t) if t is not None else _color(c, spectral)
+
+
 def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
               effects: phong_effects.Effects | None = None, spectral: bool = False) -> dict:
     """The Mitsuba BSDF dict of a material (see the module table); a dielectric whose effect is off
@@ -185,12 +200,19 @@ def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
         p = phong_params(m)
         ks = p.ks if specular else (0.0, 0.0, 0.0)
         plugin = "blinnphong" if materials == "blinnphong" else "phong"
-        return {"type": plugin, "diffuse": list(p.kd), "specular": list(ks), "exponent": p.alpha}
+        kd_map = m.diffuse_map if m.bsdf in ("phong", "diffuse", "roughplastic", "principled") else None
+        ks_map = m.specular_map if (m.bsdf == "phong" and specular) else None
+        return {"type": plugin, "diffuse": texture_spec(kd_map) if kd_map is not None else list(p.kd),
+                "specular": texture_spec(ks_map) if ks_map is not None else list(ks), "exponent": p.alpha}
     if m.bsdf == "diffuse":
-        return {"type": "diffuse", "reflectance": _color(m.diffuse, spectral)}
+        return {"type": "diffuse", "reflectance": _reflectance(m.diffuse, m.diffuse_map, spectral)}
+    if m.bsdf == "principled":
+        return {"type": "principled", "base_color": _reflectance(m.diffuse, m.diffuse_map, spectral),
+                "metallic": float(m.metallic), "roughness": float(m.roughness), "specular": 0.5}
     if m.bsdf == "roughplastic":
         return {"type": "roughplastic", "distribution": m.distribution, "alpha": float(m.alpha),
-                "int_ior": float(m.ior), "ext_ior": 1.0, "diffuse_reflectance": _color(m.diffuse, spectral)}
+                "int_ior": float(m.ior), "ext_ior": 1.0,
+                "diffuse_reflectance": _reflectance(m.diffuse, m.diffuse_map, spectral)}
     if m.bsdf == "roughconductor":
         d = {"type": "roughconductor", "distribution": m.distribution, "alpha": float(m.alpha)}
         if m.conductor is not None:
@@ -312,6 +334,8 @@ def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | 
             "normals": None if obj.normals == "face" else mesh.normals,
             "bsdf": bsdf,
         }
+        if mesh.uv is not None:
+            spec[f"object_{i:03d}"]["uv"] = mesh.uv
         if m.interior is not None and materials == "scene" and effects.subsurface:
             medium = medium_spec(m.interior)
             if medium is not None:
@@ -331,11 +355,12 @@ def _transform(t: dict):
 
 
 def _mesh(name: str, d: dict, bsdf, interior=None):
-    p, f, n = d["positions"], d["faces"], d["normals"]
+    p, f, n, uv = d["positions"], d["faces"], d["normals"], d.get("uv")
     props = mi.Properties()
     if interior is not None:
         props["interior"] = interior
-    mesh = mi.Mesh(name, int(p.shape[0]), int(f.shape[0]), props=props, has_vertex_normals=n is not None)
+    mesh = mi.Mesh(name, int(p.shape[0]), int(f.shape[0]), props=props, has_vertex_normals=n is not None,
+                   has_vertex_texcoords=uv is not None)
     params = mi.traverse(mesh)
 
     def put(key, array, dtype):
@@ -345,6 +370,8 @@ def _mesh(name: str, d: dict, bsdf, interior=None):
     put("faces", f, np.uint32)
     if n is not None:
         put("vertex_normals", n, np.float32)
+    if uv is not None:
+        put("vertex_texcoords", uv, np.float32)
     params.update()
     mesh.set_bsdf(bsdf)
     return mesh
@@ -360,7 +387,8 @@ def build(spec: dict) -> dict:
             if x.get("type") == "arrays":
                 interior = mi.load_dict(convert("interior", x["interior"])) if "interior" in x else None
                 return _mesh(key, x, mi.load_dict(convert("bsdf", x["bsdf"])), interior)
-            return {k: (_transform(v) if k == "to_world" else convert(k, v)) for k, v in x.items()}
+            return {k: (_transform(v) if k == "to_world" else convert(k, v)) for k, v in x.items()
+                    if not (k == "digest" and x.get("type") == "bitmap")}
         return x
 
     return convert("scene", spec)
