@@ -197,10 +197,10 @@ class _Reader:
             return (x, x, x)
         if isinstance(v, list) and len(v) == 3:
             return tuple(_check_number(self, f"{k}[{i}]", x, 0.0, None, False) for i, x in enumerate(v))
-        if texture and isinstance(v, dict) and ("texture" in v or not spectrum):
-            return _texture(self.sub(k))
-        if isinstance(v, dict) and spectrum:
+        if isinstance(v, dict) and spectrum and v.keys() & SPECTRUM_KEYS:
             return _spectrum(_Reader(self.file, v, self.key(k)), spectrum)
+        if isinstance(v, dict) and texture:
+            return _texture(self.sub(k))
         self.fail(k, f"expected {expected}, got {_kind(v)}")
 
     def sub(self, k) -> "_Reader | None":
@@ -259,6 +259,10 @@ def _check_number(r: _Reader, k, v, lo, hi, lo_open) -> float:
     if hi is not None and v > hi:
         r.fail(k, f"expected a number <= {hi:g}, got {v:g}")
     return v
+
+
+#: the keys that make a table a spectrum (any other table of a colour that may be a texture is one)
+SPECTRUM_KEYS = {"spectrum", "nm", "values"}
 
 
 def _spectrum(r: _Reader, kind: str) -> SpectralColor:

@@ -9,6 +9,7 @@ import pytest
 import phong
 from phong import geometry, writers
 from phong.materials import phong_params, principled_params
+from phong.names import folder_name
 from tests.builders import camera_at, glossy, lambertian, plane, scene_doc, sphere
 from validation.commands import main as phong_validate
 
@@ -35,7 +36,7 @@ def _corners(s):
 def test_obj_round_trip(scene, tmp_path):
     out = tmp_path / "obj"
     obj, mtl, side = writers.write_obj(scene, out)[:3]
-    assert obj.name == "round_trip.obj" and all(p.parent == out for p in (obj, mtl, side))
+    assert obj.name == f"{folder_name('round trip')}.obj" and all(p.parent == out for p in (obj, mtl, side))
     back = phong.parse_scene({"camera": {}, "object": [{"shape": "mesh", "file": str(obj), "materials": "file"}]},
                              tmp_path / "back.toml")
     np.testing.assert_allclose(_corners(back), _corners(scene), atol=1e-9)
@@ -85,7 +86,9 @@ def test_export_command_writes_inside_its_folder(scene, tmp_path, capsys):
     for fmt in ("obj", "gltf"):
         assert phong_validate(["export", str(src), "--format", fmt, "-o", str(tmp_path / "out")]) == 0
     written = sorted(p.name for p in (tmp_path / "out").iterdir())
-    assert written == ["_.._evil.glb", "_.._evil.lights.json", "_.._evil.mtl", "_.._evil.obj"]   # no "/" left
+    stem = folder_name("../../evil")             # phong.names: one plain component, no "/" left
+    assert stem.startswith("evil-") and "/" not in stem
+    assert written == [f"{stem}.glb", f"{stem}.lights.json", f"{stem}.mtl", f"{stem}.obj"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "scene.toml"]
     assert phong_validate(["export", str(tmp_path / "none.toml"), "--format", "obj", "-o", str(tmp_path)]) == 2
     assert "none.toml: file not found" in capsys.readouterr().err

@@ -18,9 +18,12 @@ def _tag(name: str) -> str:
 
 
 def test_the_suite_keeps_its_folders():
-    """Every scene and material name of scenes/ (the report folders and fit figures of today)."""
+    """Every scene and material name of scenes/ (the report folders and fit figures of today), but
+    for the spectral scenes' patches, which are named as colour-science names them ("dark skin")."""
     names = set()
     for f in SUITE.rglob("*.toml"):
+        if f.parent.name in ("colorchecker-illuminants", "metamers"):
+            continue
         try:
             doc = tomllib.loads(f.read_text())
         except tomllib.TOMLDecodeError:           # scenes/hard/refused holds malformed files on purpose
