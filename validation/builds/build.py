@@ -14,7 +14,8 @@ finds those a killed process left), checks the commit out into ``tree`` inside i
 come first: the caller's PYTHONPATH is left out of the child's environment, ``env`` is added to it,
 and ``hidden`` names variables of the caller's that the child must not see. Secrets go to a child
 through ``env``, never its arguments (another user's ``ps`` shows those); the command a log gets
-is masked all the same (validation.masking).
+is masked all the same (validation.masking). :meth:`Build.start` starts such a child and leaves it
+running, to talk to over its stdin and stdout (a long-lived worker: validation.remeasure).
 """
 from __future__ import annotations
 
@@ -50,19 +51,33 @@ class Build:
     scratch: Path               # the caller's folder, removed with the build
     log: object = None          # a text file that gets each command and its output, or None
 
-    def run(self, args: list[str], *, env: dict[str, str] | None = None, hidden: tuple[str, ...] = (),
-            timeout: float | None = None) -> subprocess.CompletedProcess:
-        """``python ARGS`` in the worktree (module docstring): its CompletedProcess, stdout and
-        stderr as text; subprocess.TimeoutExpired after ``timeout`` seconds (the child killed)."""
+    def _command(self, args: list[str], env: dict[str, str] | None, hidden: tuple[str, ...]):
+        """The command line and the child's environment of ``python ARGS`` (module docstring)."""
         command = [str(self.python), *map(str, args)]
         child = {k: v for k, v in os.environ.items() if k != "PYTHONPATH" and k not in hidden} | (env or {})
         if self.log is not None:
             self.log.write(f"$ {' '.join(masked(command))}\n")
             self.log.flush()
+        return command, child
+
+    def run(self, args: list[str], *, env: dict[str, str] | None = None, hidden: tuple[str, ...] = (),
+            timeout: float | None = None) -> subprocess.CompletedProcess:
+        """``python ARGS`` in the worktree (module docstring): its CompletedProcess, stdout and
+        stderr as text; subprocess.TimeoutExpired after ``timeout`` seconds (the child killed)."""
+        command, child = self._command(args, env, hidden)
         p = subprocess.run(command, cwd=self.tree, capture_output=True, text=True, env=child, timeout=timeout)
         if self.log is not None:
             self.log.write(p.stdout + p.stderr)
         return p
+
+    def start(self, args: list[str], *, env: dict[str, str] | None = None, hidden: tuple[str, ...] = (),
+              stderr=None) -> subprocess.Popen:
+        """``python ARGS`` started in the worktree as :meth:`run` would run it, a long-lived child
+        to talk to: its stdin and stdout are text pipes, line-buffered; ``stderr`` a file or None
+        (the caller's). The caller ends it."""
+        command, child = self._command(args, env, hidden)
+        return subprocess.Popen(command, cwd=self.tree, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=stderr, text=True, bufsize=1, env=child)
 
 
 @contextlib.contextmanager

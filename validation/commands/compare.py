@@ -10,6 +10,10 @@ input or environment (a name that is no run, an unusable database: one line on s
 
 A change accepted since BASE (``phong-validate accept``: validation.history.accept) is judged against
 its accepted run instead: the intended change is no regression.
+
+``--remeasure [SCENE_OR_DIR...] [--frames N] [--seed S] [--repo DIR]``: BASE and NEW are git refs or source folders,
+measured now, interleaved frame by frame (validation.remeasure); the scenes default to
+validation.remeasure.DEFAULT_SCENES. The outputs and the exit status are the same.
 """
 from __future__ import annotations
 
@@ -40,19 +44,48 @@ def add_arguments(parser) -> None:
     parser.add_argument("--junit", metavar="FILE", help="write the comparison as JUnit XML")
     parser.add_argument("--markdown", metavar="FILE", help="write the comparison as Markdown")
     parser.add_argument("--json", metavar="FILE", help="write the comparison as JSON")
+    parser.add_argument("--remeasure", nargs="*", metavar="SCENE_OR_DIR",
+                        help="BASE and NEW are git refs or source folders: render these scenes (default: a fast "
+                             "subset of scenes/) with both, interleaved frame by frame, and judge the paired times")
+    parser.add_argument("--frames", type=_frames, default=30,
+                        help="--remeasure: timed frames a side per scene (default 30; 10 at least to be judged)")
+    parser.add_argument("--repo", metavar="DIR", default=None,
+                        help="--remeasure: the git repository of BASE and NEW (default: this harness's own)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="--remeasure: the seed of the A / B order of every pair (default: a fresh one)")
+
+
+def _frames(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {v}")
+    return v
+
+
+def _remeasure(args):
+    from validation.builds.git import code_repository
+    from validation.remeasure import default_scenes, remeasure
+    from validation.suite import collect
+    files = collect(args.remeasure) if args.remeasure else default_scenes(code_repository())
+    return remeasure(args.base, args.new, files, frames=args.frames, seed=args.seed, factor=args.factor,
+                     repo=Path(args.repo) if args.repo else None, echo=print)
 
 
 def command(args) -> int:
-    from validation.history import reporters
     from validation.history.accept import rebase
     from validation.history.compare import compare
     from validation.history.database import history_target, open_history
     from validation.history.refs import resolve
-    from validation.store import check_writable, write_json, write_text
+    from validation.store import check_writable
     outputs = [(Path(p), kind) for p, kind in ((args.junit, "junit"), (args.markdown, "markdown"),
                                                 (args.json, "json")) if p]
     for path, _ in outputs:
         check_writable(path)
+    if args.remeasure is not None:
+        return _write(_remeasure(args), outputs)
     target = history_target(args.history)
     history = open_history(target) if target else None
     try:
@@ -64,6 +97,13 @@ def command(args) -> int:
     finally:
         if history is not None:
             history.close()
+    return _write(result, outputs)
+
+
+def _write(result, outputs) -> int:
+    """The comparison written where asked and summarised on stdout; its exit status."""
+    from validation.history import reporters
+    from validation.store import write_json, write_text
     for path, kind in outputs:
         if kind == "json":
             write_json(path, reporters.as_json(result))

@@ -74,11 +74,20 @@ def as_markdown(c: Comparison) -> str:
     counts = ", ".join(f"{k} {v}" for k, v in sorted(c.counts().items()))
     lines += [f"{len(c.findings)} measures: {counts}.", ""]
     lines += [f"- untested, {why}: {n}" for why, n in sorted(c.untested().items())] + ([""] if c.untested() else [])
-    lines.append(f"Timings: Mann-Whitney U, p < {c.settings['timing_significance']:g} and a ratio beyond "
-                 f"{c.settings['factor']:g} ({c.settings['timing_samples_needed']} samples a side at least); "
-                 f"noise-free errors: |z| beyond {_value(c.settings['noise_free_z_critical'])} "
-                 f"(Sidak over {c.settings['noise_free_tests']} tests at {c.settings['noise_free_significance']:g}).")
+    lines.append(_method(c.settings))
     return "\n".join(lines) + "\n"
+
+
+def _method(s: dict) -> str:
+    """How the comparison judged: a remeasurement's paired test, or compare's tests of two runs."""
+    if s.get("method") == "remeasure":          # validation.remeasure.judge
+        return (f"Timings: A and B interleaved, {s['frames']} frames a side; Wilcoxon signed-rank on log(B / A), "
+                f"p < {s['timing_significance']:g} and a ratio beyond {s['factor']:g} "
+                f"({s['timing_samples_needed']} pairs at least).")
+    return (f"Timings: Mann-Whitney U, p < {s['timing_significance']:g} and a ratio beyond "
+            f"{s['factor']:g} ({s['timing_samples_needed']} samples a side at least); "
+            f"noise-free errors: |z| beyond {_value(s['noise_free_z_critical'])} "
+            f"(Sidak over {s['noise_free_tests']} tests at {s['noise_free_significance']:g}).")
 
 
 def as_junit(c: Comparison) -> str:
