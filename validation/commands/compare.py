@@ -51,6 +51,11 @@ def add_arguments(parser) -> None:
                         help="--remeasure: timed frames a side per scene (default 30; 10 at least to be judged)")
     parser.add_argument("--repo", metavar="DIR", default=None,
                         help="--remeasure: the git repository of BASE and NEW (default: this harness's own)")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="--remeasure: Dr.Jit threads per build (default 1: steadier on a shared machine; "
+                             "0: Dr.Jit's own count)")
+    parser.add_argument("--processes", type=_frames, default=3,
+                        help="--remeasure: worker processes per build, the fastest judged (default 3)")
     parser.add_argument("--seed", type=int, default=None,
                         help="--remeasure: the seed of the A / B order of every pair (default: a fresh one)")
 
@@ -71,6 +76,7 @@ def _remeasure(args):
     from validation.suite import collect
     files = collect(args.remeasure) if args.remeasure else default_scenes(code_repository())
     return remeasure(args.base, args.new, files, frames=args.frames, seed=args.seed, factor=args.factor,
+                     threads=args.threads, processes=args.processes,
                      repo=Path(args.repo) if args.repo else None, echo=print)
 
 

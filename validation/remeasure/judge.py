@@ -3,7 +3,10 @@
 For a pass (or ``total``, the wall time of ``Renderer.render``, host work between kernels included:
 a slowdown outside the timed passes counts too) of one scene, frame i of A and frame i of B were
 rendered one right after the other (validation.remeasure.session), so the machine's state of that
-moment hits both; the statistic is their log ratio
+moment hits both. Each side ran several processes (PROCESSES), and a process can stay slow for its
+whole life whatever its code; so each side is represented by its fastest process for that pass
+(the lowest median): a change of code slows every process of B, a slow process is left out. With
+a_i and b_i the frames i of those two processes, the statistic is their log ratio
 
     r_i = log(b_i / a_i)        ratio = exp(median(r))
 
@@ -39,7 +42,7 @@ from validation.history.settings import FACTOR, TIMING_RESOLUTION_S, TIMING_SIGN
 from validation.remeasure.session import Measured, Side
 from validation.timings import median
 
-__all__ = ["judge", "paired", "pairs_needed", "METHOD"]
+__all__ = ["judge", "paired", "pairs_needed", "fastest", "METHOD"]
 
 METHOD = "remeasure"
 
@@ -85,20 +88,29 @@ def paired(a, b, factor: float = FACTOR, significance: float = TIMING_SIGNIFICAN
     return out
 
 
+def fastest(series: list[list[dict[str, float]]], p: str) -> list[float]:
+    """Pass ``p``'s samples of the side's process with the lowest median of it (module docstring)."""
+    timed = [[f[p] for f in frames if p in f] for frames in series]
+    timed = [t for t in timed if t]
+    return min(timed, key=median) if timed else []
+
+
 def _findings(m: Measured, factor: float, significance: float) -> list[Finding]:
     out = []
     for scene in m.scenes:
-        fa, fb = m.samples["A"].get(scene, []), m.samples["B"].get(scene, [])
-        passes = [p for p in (fb[0] if fb else {}) if fa and p in fa[0]]
-        for p in passes:
-            both = [(x[p], y[p]) for x, y in zip(fa, fb, strict=False) if p in x and p in y]
-            j = paired([x for x, _ in both], [y for _, y in both], factor, significance)
+        sa, sb = m.samples["A"].get(scene, []), m.samples["B"].get(scene, [])
+        pa = {p for frames in sa for f in frames for p in f}
+        pb = {p for frames in sb for f in frames for p in f}
+        for p in [q for frames in sb[:1] for q in (frames[0] if frames else {}) if q in pa]:
+            xs, ys = fastest(sa, p), fastest(sb, p)
+            n = min(len(xs), len(ys))
+            j = paired(xs[:n], ys[:n], factor, significance)
             f = Finding(scene, "timing", p, j["verdict"], j["verdict"] == "slower", j["base"], j["new"],
                         {k: j[k] for k in ("n", "ratio", "p", "ratio_q25", "ratio_q75") if k in j},
                         j["note"], j["reason"])
             out.append(f)
-        for p in sorted(set(fa[0] if fa else {}) ^ set(fb[0] if fb else {})):
-            only = "A" if fa and p in fa[0] else "B"
+        for p in sorted(pa ^ pb):
+            only = "A" if p in pa else "B"
             out.append(Finding(scene, "timing", p, "removed" if only == "A" else "added",
                                note=f"a pass only {only} times"))
     return out
@@ -118,12 +130,14 @@ def judge(m: Measured, factor: float = FACTOR, significance: float = TIMING_SIGN
         raise ValueError(f"factor: expected a number >= 1, got {factor}")
     firsts = [x for v in m.first.values() for x in v]
     notes = [f"A and B interleaved on this machine: {m.frames} frames a side per scene after {m.warmup} warm-up "
-             f"frames, the order drawn per pair (seed {m.seed}; A first in {firsts.count('A')} of {len(firsts)}), "
-             f"{m.seconds:.0f} s"]
+             f"frames, {m.processes} process(es) a side (the fastest judged), {m.threads or 'all'} Dr.Jit "
+             f"thread(s) each, the order drawn per pair (seed {m.seed}; A first in {firsts.count('A')} of "
+             f"{len(firsts)}), {m.seconds:.0f} s"]
     for side in (m.a, m.b):
         notes.append(f"{side.label}: {side.ref}" + (f" at {side.commit[:12]}" if side.commit else "")
                      + f" ({side.build.how})")
     settings = {"method": METHOD, "factor": factor, "timing_significance": significance,
                 "timing_samples_needed": pairs_needed(significance), "frames": m.frames, "warmup": m.warmup,
-                "seed": m.seed, "test": "Wilcoxon signed-rank on log(B / A), two-sided; the median ratio"}
+                "seed": m.seed, "threads": m.threads, "processes": m.processes,
+                "test": "Wilcoxon signed-rank on log(B / A), two-sided; the median ratio"}
     return Comparison(_run(m.a, m), _run(m.b, m), _findings(m, factor, significance), notes, settings)

@@ -6,11 +6,12 @@ It imports only the standard library and the build's own ``phong`` (the worktree
 path), so any commit with ``phong.load_scene`` and ``phong.render.Renderer`` can be measured. It talks
 in JSON lines, one request on stdin, one answer on stdout:
 
-    {"op": "load", "scenes": [PATH, ...], "warmup": 2} -> {"ok": true, "phong": FILE, "scenes": [{name, ...}]}
+    {"op": "load", "scenes": [PATH, ...], "warmup": 2, "threads": 1} -> {"ok": true, "phong": FILE, "scenes": [...]}
     {"op": "frame", "scene": I}                        -> {"ok": true, "timings": {pass: seconds, ..., "total": s}}
     {"op": "quit"} (or the end of stdin)               -> the process ends
 
-``load`` uploads every scene once (a ``Renderer`` each) and renders each ``warmup`` frames, untimed:
+``load`` sets Dr.Jit's thread count (``threads``; 0 or none: Dr.Jit's own), uploads every scene once
+(a ``Renderer`` each) and renders each ``warmup`` frames, untimed:
 its kernels are compiled (or loaded from Dr.Jit's cache) before any frame is timed. A ``frame`` is one
 ``Renderer.render()`` of the scene at its own settings; its timings are the renderer's own (every pass,
 and ``total``, the wall time of the whole call with the host's work between kernels). An error is the
@@ -28,8 +29,12 @@ def _one_line(e: BaseException) -> str:
 
 
 def _load(request: dict, renderers: list) -> dict:
+    import drjit as dr
+
     import phong
     from phong.render import Renderer
+    if request.get("threads"):
+        dr.set_thread_count(int(request["threads"]))
     renderers.clear()
     shown = []
     for path in request["scenes"]:

@@ -55,12 +55,14 @@ def repo(tmp_path_factory):
     return repo, [_git(repo, "rev-parse", "HEAD~1"), _git(repo, "rev-parse", "HEAD")]
 
 
-def _remeasure(repo: Path, tmp: Path, a: str, b: str, frames: int, capsys, monkeypatch) -> tuple[int, dict, str, str]:
+def _remeasure(repo: Path, tmp: Path, a: str, b: str, frames: int, processes: int, capsys,
+               monkeypatch) -> tuple[int, dict, str, str]:
     """``compare A B --remeasure`` of ``repo``'s commits: (status, json, markdown, junit)."""
     out = {k: tmp / f"c.{k}" for k in ("json", "md", "xml")}
     monkeypatch.setenv("PHONG_CACHE", str(tmp.parent / "cache"))   # the builds' environment: made once, here
     status = main(["compare", a, b, "--remeasure", str(SCENE), "--repo", str(repo), "--frames", str(frames),
-                   "--seed", "7", "--json", str(out["json"]), "--markdown", str(out["md"]), "--junit", str(out["xml"])])
+                   "--processes", str(processes), "--seed", "7", "--json", str(out["json"]),
+                   "--markdown", str(out["md"]), "--junit", str(out["xml"])])
     capsys.readouterr()
     return status, json.loads(out["json"].read_text()), out["md"].read_text(), out["xml"].read_text()
 
@@ -71,16 +73,16 @@ def _verdicts(doc: dict) -> dict[str, str]:
 
 def test_a_heavier_kernel_is_found_slower_in_its_pass_and_the_whole_frame(repo, tmp_path, capsys, monkeypatch):
     repo, (a, b) = repo
-    status, doc, md, xml = _remeasure(repo, tmp_path, a, b, 30, capsys, monkeypatch)
+    status, doc, md, xml = _remeasure(repo, tmp_path, a, b, 20, 3, capsys, monkeypatch)
     verdicts = _verdicts(doc)
     assert status == 1 and doc["exit_status"] == 1 and doc["regression"] is True
     assert verdicts["shade"] == "slower" and verdicts["total"] == "slower"
     assert set(doc["regressions"]) == {"tiny-glossy: timing shade", "tiny-glossy: timing total"}
     shade = next(f for f in doc["findings"] if f["subject"] == "shade")
-    assert shade["statistic"]["n"] == 30 and shade["statistic"]["p"] < 0.002 and shade["statistic"]["ratio"] > 1.5
+    assert shade["statistic"]["n"] == 20 and shade["statistic"]["p"] < 0.002 and shade["statistic"]["ratio"] > 1.5
     assert shade["new"] > shade["base"] + 1e-3                      # medians in seconds: over 1 ms more
     assert doc["base"]["commit"] == a and doc["new"]["commit"] == b
-    assert doc["settings"]["method"] == "remeasure" and doc["settings"]["frames"] == 30
+    assert (doc["settings"]["method"], doc["settings"]["frames"], doc["settings"]["processes"]) == ("remeasure", 20, 3)
     assert "### Regressions (2)" in md and "Wilcoxon signed-rank" in md
     failures = [c.get("name") for c in ET.fromstring(xml).iter("testcase") if c.find("failure") is not None]
     assert sorted(failures) == ["timing shade", "timing total"]
@@ -88,7 +90,7 @@ def test_a_heavier_kernel_is_found_slower_in_its_pass_and_the_whole_frame(repo, 
 
 def test_the_same_commit_against_itself_is_no_regression(repo, tmp_path, capsys, monkeypatch):
     repo, (a, _) = repo
-    status, doc, md, _ = _remeasure(repo, tmp_path, a, a, 20, capsys, monkeypatch)
+    status, doc, md, _ = _remeasure(repo, tmp_path, a, a, 12, 2, capsys, monkeypatch)
     assert status == 0 and doc["regressions"] == [] and "no regression" in md
     assert {"shade", "total", "vertex"} <= set(_verdicts(doc))
     assert not {"slower", "faster"} & set(_verdicts(doc).values())
