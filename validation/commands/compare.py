@@ -13,7 +13,9 @@ its accepted run instead: the intended change is no regression.
 
 ``--remeasure [SCENE_OR_DIR...] [--frames N] [--seed S] [--repo DIR]``: BASE and NEW are git refs or source folders,
 measured now, interleaved frame by frame (validation.remeasure); the scenes default to
-validation.remeasure.DEFAULT_SCENES. The outputs and the exit status are the same.
+validation.remeasure.DEFAULT_SCENES. The outputs and the exit status are the same; ``--history DB``
+(given on the command line: the variable alone does not record) keeps the result as an A/B pair
+(validation.history.pairs), which the dashboard shows.
 """
 from __future__ import annotations
 
@@ -90,9 +92,19 @@ def command(args) -> int:
                                                 (args.json, "json")) if p]
     for path, _ in outputs:
         check_writable(path)
-    if args.remeasure is not None:
-        return _write(_remeasure(args), outputs)
     target = history_target(args.history)
+    if args.remeasure is not None:
+        history = open_history(target) if args.history else None    # opened first: a bad URL costs no builds
+        try:
+            result = _remeasure(args)
+            if history is not None:
+                from validation.history.pairs import record_pair
+                pid = record_pair(history, result, args.base, args.new)
+                print(f"recorded as A/B pair {pid} of {history.where}")
+        finally:
+            if history is not None:
+                history.close()
+        return _write(result, outputs)
     history = open_history(target) if target else None
     try:
         new = resolve(args.new, history)

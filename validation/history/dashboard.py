@@ -12,7 +12,8 @@ the ``plotly`` package: no network): the noise-free error and the agreement frac
 native rung, and per native render the median frame time of each pass with its interquartile
 band, over the runs in the order of validation.history.series; each change point is marked with
 its commit, size and standard errors, each accepted run with its note, each failed commit as a
-gap. Hovering a point shows its commit, message, date and value; clicking it shows that run's
+gap; the A/B remeasurements the history keeps (validation.history.pairs), newest first, with
+their slower and faster passes. Hovering a point shows its commit, message, date and value; clicking it shows that run's
 native image beside the previous run's and the truth, with a map of what changed.
 
 Change points (validation.history.changepoints) are found per series, cut at the accepted runs
@@ -40,6 +41,7 @@ from markupsafe import Markup
 from validation.clock import utc_now
 from validation.history.accept import accepted, covers
 from validation.history.changepoints import METHOD, MIN_SIZE, PENALTY_SIGMAS, segment_steps
+from validation.history.pairs import read_pairs
 from validation.history.record import load_run, resolve_same_as
 from validation.history.series import (
     FAMILIES,
@@ -177,6 +179,7 @@ def build(history, repo: Path | None = None, ref: str | None = None) -> dict:
         "series": series, "change_points": changes,
         "accepted": [a.as_dict() for a in acceptances],
         "failed": [r.as_dict() for r in runs if r.failure is not None],
+        "pairs": read_pairs(history),
     })
 
 

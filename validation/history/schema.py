@@ -10,6 +10,7 @@ renders, each render's timing samples, the ladder's rungs and the agreement chec
 | rungs          | step of a scene's ladder        | its verdict, every metric (JSON), the noise-free error        |
 | checks         | agreement test of a scene       | must pass, verdict, the test's numbers (JSON)                 |
 | accepted       | ``phong-validate accept``        | scene, measure (None: all), the run, note, who, when          |
+| pairs          | ``compare A B --remeasure``      | both refs and commits, machine key, settings, every finding   |
 
 A run whose ``failure`` is set (``phong-validate history``: the commit did not install, or its run
 crashed) has no scenes: a gap in the series, never a baseline.
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import sqlalchemy as sa
 
-__all__ = ["metadata", "runs", "scenes", "renders", "timing_samples", "rungs", "checks", "accepted"]
+__all__ = ["metadata", "runs", "scenes", "renders", "timing_samples", "rungs", "checks", "accepted", "pairs"]
 
 metadata = sa.MetaData(naming_convention={
     "ix": "ix_%(table_name)s_%(column_0_N_name)s", "uq": "uq_%(table_name)s_%(column_0_N_name)s",
@@ -143,4 +144,18 @@ accepted = sa.Table(
     sa.Column("who", sa.String(255), nullable=False),
     sa.Column("email", sa.String(255)),
     sa.Column("created", sa.String(40), nullable=False),        # ISO 8601, UTC
+)
+
+pairs = sa.Table(
+    "pairs", metadata,
+    sa.Column("id", sa.Integer, primary_key=True),
+    sa.Column("created", sa.String(40), nullable=False),        # ISO 8601, UTC
+    sa.Column("base_ref", sa.String(255), nullable=False),
+    sa.Column("base_commit", sa.String(64)),
+    sa.Column("new_ref", sa.String(255), nullable=False),
+    sa.Column("new_commit", sa.String(64)),
+    sa.Column("machine_key", sa.String(64), nullable=False),
+    sa.Column("exit_status", sa.Integer, nullable=False),
+    sa.Column("settings", sa.JSON, nullable=False),
+    sa.Column("findings", sa.JSON, nullable=False),             # every finding, as compare --json writes it
 )

@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 
 from validation.commands import main
+from validation.history.database import open_history
+from validation.history.pairs import read_pairs
 from validation.remeasure.judge import paired, pairs_needed
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -36,12 +38,15 @@ def _git(repo: Path, *args: str) -> str:
                           env=dict(os.environ, **GIT_ENV)).stdout.strip()
 
 
-@pytest.fixture(scope="module")
-def repo(tmp_path_factory):
-    """(repo, [sha of A, sha of B]): B's shade pass runs HEAVIER."""
-    if shutil.which("git") is None:
-        pytest.skip("needs git")
-    repo = tmp_path_factory.mktemp("remeasure") / "repo"
+def heavier(lanes: int) -> str:
+    """HEAVIER with ``lanes`` lanes instead of 4 M (the rates' calibrated slowdown)."""
+    return HEAVIER.replace("1 << 22", str(int(lanes)))
+
+
+def make_repo(folder: Path, extra: str = HEAVIER) -> tuple[Path, list[str]]:
+    """(repo, [sha of A, sha of B]) in ``folder``: this checkout's phong/ and pyproject.toml as A,
+    B's shade pass running ``extra`` (HEAVIER)."""
+    repo = folder / "repo"
     shutil.copytree(ROOT / "phong", repo / "phong", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "pyproject.toml", repo)          # this checkout's dependencies: nothing to install
     _git(repo, "init", "-q", "-b", "main")
@@ -50,19 +55,27 @@ def repo(tmp_path_factory):
     render = repo / "phong" / "render.py"
     text = render.read_text()
     assert text.count(ANCHOR) == 1, "phong/render.py: the shade pass's timer line moved; update ANCHOR"
-    render.write_text(text.replace(ANCHOR, HEAVIER))
+    render.write_text(text.replace(ANCHOR, extra))
     _git(repo, "commit", "-q", "-am", "B: a heavier shade kernel")
     return repo, [_git(repo, "rev-parse", "HEAD~1"), _git(repo, "rev-parse", "HEAD")]
 
 
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory):
+    """(repo, [sha of A, sha of B]): B's shade pass runs HEAVIER."""
+    if shutil.which("git") is None:
+        pytest.skip("needs git")
+    return make_repo(tmp_path_factory.mktemp("remeasure"))
+
+
 def _remeasure(repo: Path, tmp: Path, a: str, b: str, frames: int, processes: int, capsys,
-               monkeypatch) -> tuple[int, dict, str, str]:
+               monkeypatch, *more: str) -> tuple[int, dict, str, str]:
     """``compare A B --remeasure`` of ``repo``'s commits: (status, json, markdown, junit)."""
     out = {k: tmp / f"c.{k}" for k in ("json", "md", "xml")}
     monkeypatch.setenv("PHONG_CACHE", str(tmp.parent / "cache"))   # the builds' environment: made once, here
     status = main(["compare", a, b, "--remeasure", str(SCENE), "--repo", str(repo), "--frames", str(frames),
                    "--processes", str(processes), "--seed", "7", "--json", str(out["json"]),
-                   "--markdown", str(out["md"]), "--junit", str(out["xml"])])
+                   "--markdown", str(out["md"]), "--junit", str(out["xml"]), *more])
     capsys.readouterr()
     return status, json.loads(out["json"].read_text()), out["md"].read_text(), out["xml"].read_text()
 
@@ -73,7 +86,8 @@ def _verdicts(doc: dict) -> dict[str, str]:
 
 def test_a_heavier_kernel_is_found_slower_in_its_pass_and_the_whole_frame(repo, tmp_path, capsys, monkeypatch):
     repo, (a, b) = repo
-    status, doc, md, xml = _remeasure(repo, tmp_path, a, b, 20, 3, capsys, monkeypatch)
+    db = tmp_path / "history.sqlite"
+    status, doc, md, xml = _remeasure(repo, tmp_path, a, b, 20, 3, capsys, monkeypatch, "--history", str(db))
     verdicts = _verdicts(doc)
     assert status == 1 and doc["exit_status"] == 1 and doc["regression"] is True
     assert verdicts["shade"] == "slower" and verdicts["total"] == "slower"
@@ -86,6 +100,17 @@ def test_a_heavier_kernel_is_found_slower_in_its_pass_and_the_whole_frame(repo, 
     assert "### Regressions (2)" in md and "Wilcoxon signed-rank" in md
     failures = [c.get("name") for c in ET.fromstring(xml).iter("testcase") if c.find("failure") is not None]
     assert sorted(failures) == ["timing shade", "timing total"]
+    # kept in the history as an A/B pair, and the dashboard's front page shows it
+    history = open_history(str(db))
+    try:
+        (pair,) = read_pairs(history)
+    finally:
+        history.close()
+    assert (pair["base_commit"], pair["new_commit"], pair["exit_status"]) == (a, b, 1)
+    assert sorted(pair["regressions"]) == ["tiny-glossy: timing shade", "tiny-glossy: timing total"]
+    assert main(["dashboard", "--history", str(db), "-o", str(tmp_path / "site")]) == 0
+    page = (tmp_path / "site" / "index.html").read_text()
+    assert "A/B remeasurements" in page and "2 regression(s)" in page and f"<code>{b[:10]}</code>" in page
 
 
 def test_the_same_commit_against_itself_is_no_regression(repo, tmp_path, capsys, monkeypatch):
