@@ -143,17 +143,22 @@ def here(backend: str = "llvm") -> dict:
             "shared_by": m.get("shared_by"), "worker": None}
 
 
-def speed_probe(backend: str = "llvm") -> float:
+#: the speed probe's lanes (about 0.5 ms on 2 cores here)
+PROBE_LANES = 1 << 16
+
+
+def speed_probe(backend: str = "llvm", lanes: int = PROBE_LANES) -> float:
     """Seconds of one fixed Dr.Jit workload on ``backend`` (module docstring), the device idle at
-    both ends. Its kernel compiles (or loads from Dr.Jit's cache) on the first call: time later ones."""
+    both ends; ``lanes`` scales it (tests/validation/probe_spread.py measures its spread by length).
+    Its kernel compiles (or loads from Dr.Jit's cache) on the first call: time later ones."""
     jit = types_for(backend)
     t0 = time.perf_counter()
-    x = dr.arange(jit.Float, 1 << 16) * 1e-4
+    x = dr.arange(jit.Float, lanes) * 1e-4
     y = x
     for _ in range(6):
         y = dr.fma(dr.sin(y), 0.9, dr.cos(x) * 0.1)
     bins = dr.zeros(jit.Float, 1024)
-    dr.scatter_reduce(dr.ReduceOp.Add, bins, y, dr.arange(jit.UInt32, 1 << 16) & 1023)
+    dr.scatter_reduce(dr.ReduceOp.Add, bins, y, dr.arange(jit.UInt32, lanes) & 1023)
     dr.eval(bins)
     dr.sync_thread()
     return time.perf_counter() - t0

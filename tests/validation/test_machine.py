@@ -25,3 +25,16 @@ def test_a_package_is_its_files_names_and_bytes():
     for p in files:
         h.update(f"validation.builds/{p.name}\0".encode() + p.read_bytes())
     assert source_digest(validation.builds) == h.hexdigest()
+
+
+def test_the_speed_probe_scales_with_its_lanes():
+    """speed_probe's ``lanes``: 256 times the work takes longer (medians of 3: one slow sample of a
+    busy machine cannot turn the order round), the default is PROBE_LANES."""
+    import statistics
+
+    from validation.machine import PROBE_LANES, speed_probe
+    speed_probe(lanes=1 << 12)
+    speed_probe(lanes=1 << 20)                # compiled once each, untimed
+    small = statistics.median(speed_probe(lanes=1 << 12) for _ in range(3))
+    big = statistics.median(speed_probe(lanes=1 << 20) for _ in range(3))
+    assert big > small > 0 and PROBE_LANES == 1 << 16
