@@ -25,7 +25,8 @@ measure, subject: test (regression when ...)
   move together with it beyond the factor (_moved_together). A median that moved beyond the factor
   without Mann-Whitney U's say-so (a few frames hit by another process overlap the others: with
   10 samples a side one such frame is enough to keep p above 0.002, with 20 three are) is
-  "untested", inconclusive, not "unchanged".
+  "untested", inconclusive, not "unchanged". Every untested timing says what would make it
+  testable (``remedy``: --timing-runs, the same settings, or ``--remeasure``: validation.remeasure).
 * mitsuba_seconds, a Mitsuba render: not tested, one sample a side (a cached reference's seconds
   are the original render's, not a new sample): reported only.
 
@@ -106,6 +107,7 @@ class Finding:
     statistic: dict = field(default_factory=dict)
     note: str = ""
     reason: str = ""                    # untested: why, in a few words (the note has the numbers)
+    remedy: str = ""                    # untested: the flag or setting that would make it testable
 
     @property
     def name(self) -> str:
@@ -142,7 +144,7 @@ class Comparison:
         out: dict[str, int] = {}
         for f in self.findings:
             if f.verdict == "untested":
-                key = f"{f.measure}: {f.reason or f.note}"
+                key = f"{f.measure}: {f.reason or f.note}" + (f" (testable with {f.remedy})" if f.remedy else "")
                 out[key] = out.get(key, 0) + 1
         return out
 
@@ -414,8 +416,23 @@ def _timing(name, b: SceneRun, n: SceneRun, keys: tuple[str, str], factor: float
                               "from saying so"
                 else:
                     f.verdict = "unchanged"
+            if f.verdict == "untested":
+                f.remedy = remedy(f.reason)
             out.append(f)
     return out
+
+
+#: what makes an untested timing testable, by the start of its reason
+REMEASURE = "compare BASE NEW --remeasure: both builds timed side by side, frame by frame, on this machine"
+_REMEDIES = (("different machine keys", REMEASURE), ("different supersampling", "the same --supersample in both runs"),
+             ("different image size", "the same image size in both runs"), ("too few samples", "--timing-runs 10"),
+             ("the machine ran at another speed", REMEASURE), ("the render's other passes", REMEASURE),
+             ("unsteady samples", REMEASURE), ("inconclusive", f"--timing-runs 20, or {REMEASURE}"))
+
+
+def remedy(reason: str) -> str:
+    """The flag or setting that would make a timing untested for ``reason`` testable, or ""."""
+    return next((fix for start, fix in _REMEDIES if reason.startswith(start)), "")
 
 
 def _pass_ratios(base: dict, new: dict) -> dict[str, float]:

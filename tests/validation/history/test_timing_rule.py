@@ -58,6 +58,17 @@ def test_a_steady_slower_machine_is_caught_by_the_speed_probe():
     assert all("speed probe took x 1.2" in f.note for f in found)
 
 
+def test_every_untested_timing_names_what_would_make_it_testable():
+    busy = _verdicts({"vertex": 1.9, "setup": 1.4, "fragments": 1.3, "shade": 1.13, "resolve": 1.5})
+    assert {f.remedy for f in busy.values()} == {C.REMEASURE}
+    few = C._timing("s", _scene({}, 1), _scene({}, 2), ("k", "k"), C.FACTOR, C.TIMING_SIGNIFICANCE)
+    assert {f.remedy for f in few} == {""}                      # judged: nothing to say
+    assert C.remedy("too few samples (fewer than 7 a side)") == "--timing-runs 10"
+    assert C.remedy("different image size") == "the same image size in both runs"
+    other = C._timing("s", _scene({}, 1), _scene({}, 2), ("k", "other"), C.FACTOR, C.TIMING_SIGNIFICANCE)
+    assert {(f.reason, f.remedy) for f in other} == {("different machine keys", C.REMEASURE)}
+
+
 # --------------------------------------------------------------------------- the same rule over a series
 
 def _series(scale_at) -> list[Series]:
