@@ -4,7 +4,11 @@ and explained.
     doc = build(history, repo)                 # what the pages show (SITE/dashboard.json)
     write_site(doc, history, "reports/dashboard")
 
-``SITE/index.html`` is the overview: one row per scene x measure x machine x branch with its
+``SITE/index.html`` opens on what changed: each series' last change point, the worse first, the
+newest first among them (scene, measure, commit linked to the scene's page, the step before ->
+after with its ratio and size in standard errors); then a scene x measure-family grid of the
+latest state (worse / better / steady since the last accepted baseline); then the full table,
+paged (PAGE_ROWS rows a page) and filterable: one row per scene x measure x machine x branch with its
 latest value, a sparkline and the last change point (when, which commit, how much, which way),
 filters for regressions only, a machine, a branch and a family, and a name search.
 ``SITE/scenes/<scene>.html`` has the scene's charts (Plotly, ``SITE/plotly.min.js``, copied from
@@ -60,7 +64,10 @@ from validation.report import figures
 from validation.report.pages import environment
 from validation.store import Staging, finite, write_json, write_text
 
-__all__ = ["build", "write_site", "plotly_js", "SCHEMA", "IMAGES"]
+__all__ = ["build", "write_site", "plotly_js", "latest_changes", "grid", "SCHEMA", "IMAGES", "PAGE_ROWS"]
+
+#: rows of the front page's full table shown a page
+PAGE_ROWS = 100
 
 SCHEMA = "phong-validation/dashboard"
 IMAGES = 100
@@ -180,7 +187,33 @@ def build(history, repo: Path | None = None, ref: str | None = None) -> dict:
         "accepted": [a.as_dict() for a in acceptances],
         "failed": [r.as_dict() for r in runs if r.failure is not None],
         "pairs": read_pairs(history),
+        "latest_changes": latest_changes(series), "grid": grid(series),
     })
+
+
+def latest_changes(series: list[dict]) -> list[dict]:
+    """Each series' last change point, the worse ones first, the newest first among them: what
+    the front page opens on."""
+    last = [s["last_change"] for s in series if s["last_change"]]
+    return sorted(last, key=lambda c: (c["direction"] != "worse", -c["run"], c["scene"], c["measure"]))
+
+
+def grid(series: list[dict]) -> list[dict]:
+    """Per scene, the state of each measure family since its last accepted baseline (the series
+    restart there): "worse" where a series' last change point is worse, else "better" where one is
+    better, else "steady"; "" where the scene has no series of the family."""
+    cells: dict[str, dict[str, set]] = defaultdict(lambda: defaultdict(set))
+    for s in series:
+        c = s["last_change"]
+        cells[s["scene"]][s["family"]].add(c["direction"] if c else "steady")
+    out = []
+    for scene in sorted(cells):
+        row = {}
+        for f in FAMILIES:
+            got = cells[scene].get(f, set())
+            row[f] = next((d for d in ("worse", "better", "steady") if d in got), "")
+        out.append({"scene": scene, "page": f"scenes/{folder_name(scene)}.html", "cells": row})
+    return out
 
 
 # --------------------------------------------------------------------------- images
@@ -323,6 +356,6 @@ def write_site(doc: dict, history, outdir, images: int = IMAGES) -> Path:
             html = env.get_template("dashboard_scene.html").render(doc=doc, scene=sc, data=finite(page), series=own)
             write_text(root / sc["page"], html)
         write_json(root / "dashboard.json", doc)
-        write_text(root / "index.html", env.get_template("dashboard_index.html").render(doc=doc))
+        write_text(root / "index.html", env.get_template("dashboard_index.html").render(doc=doc, page_rows=PAGE_ROWS))
         staging.commit()
     return outdir

@@ -268,6 +268,17 @@ def test_the_site_in_chromium(built, tmp_path, pages):
     rows = lambda: page.eval_on_selector_all(  # noqa: E731
         "#overview tbody tr", "rs => rs.filter(r => r.offsetParent !== null).map(r => r.dataset.measure)")
     assert len(rows()) == 40
+    # the page opens on what changed: each series' last change point, the worse first; then the grid
+    latest = page.eval_on_selector_all("#latest tbody tr",
+                                       "rs => rs.map(r => [r.dataset.direction, r.dataset.measure])")
+    assert len(latest) == sum(1 for s in doc["series"] if s["last_change"]) > 0
+    assert [d for d, _ in latest] == sorted((d for d, _ in latest), key=lambda d: d != "worse")
+    assert ["worse", "agreement/native_phong"] in latest
+    assert page.evaluate("document.querySelector('#latest').compareDocumentPosition("
+                         "document.querySelector('#overview')) & Node.DOCUMENT_POSITION_FOLLOWING") > 0
+    state = page.eval_on_selector_all("#grid tbody td.state", "ts => ts.map(t => [t.dataset.family, t.innerText])")
+    assert ["agreement", "worse"] in state and len(state) == len(doc["families"])    # one scene, every family
+    assert page.inner_text("#pageno") == "page 1 of 1" and page.is_disabled("#next")   # 40 rows: one page
     page.check("#worse")
     worse = {c["measure"] for c in doc["change_points"] if c["direction"] == "worse"}
     assert set(rows()) == worse and "agreement/native_phong" in worse
