@@ -53,13 +53,23 @@ def add_arguments(parser) -> None:
                         help="--remeasure: timed frames a side per scene (default 30; 10 at least to be judged)")
     parser.add_argument("--repo", metavar="DIR", default=None,
                         help="--remeasure: the git repository of BASE and NEW (default: this harness's own)")
-    parser.add_argument("--threads", type=int, default=1,
+    parser.add_argument("--threads", type=_threads, default=1,
                         help="--remeasure: Dr.Jit threads per build (default 1: steadier on a shared machine; "
                              "0: Dr.Jit's own count)")
     parser.add_argument("--processes", type=_frames, default=3,
                         help="--remeasure: worker processes per build, the fastest judged (default 3)")
     parser.add_argument("--seed", type=int, default=None,
                         help="--remeasure: the seed of the A / B order of every pair (default: a fresh one)")
+
+
+def _threads(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {v}")
+    return v
 
 
 def _frames(text: str) -> int:

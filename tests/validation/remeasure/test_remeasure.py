@@ -129,6 +129,17 @@ def test_a_ref_that_is_no_commit_is_one_line_and_status_2(repo, tmp_path, capsys
     assert status == 2 and "\n" not in err and "B no-such-ref: neither a folder nor a commit of" in err
 
 
+def test_a_scene_a_build_cannot_load_is_one_line_naming_it_and_status_2(repo, tmp_path, capsys, monkeypatch):
+    repo, (a, _) = repo
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SCENE.read_text().replace("radius = 1", "radius = -1"))
+    monkeypatch.setenv("PHONG_CACHE", str(tmp_path.parent / "cache"))
+    status = main(["compare", a, a, "--remeasure", str(bad), "--repo", str(repo), "--processes", "1"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and "\n" not in err and "Traceback" not in err
+    assert err.startswith("phong-validate: error: A (") and "bad.toml" in err and "radius" in err
+
+
 def test_the_paired_rule():
     """The judgement of paired samples: a shift beyond the factor found, none not, too few untested."""
     rng = np.random.default_rng(1)
