@@ -196,8 +196,8 @@ def interleaved(a: Side, b: Side, files: list[Path], frames: int = 30, warmup: i
     load = {"op": "load", "scenes": [str(f.resolve()) for f in files], "warmup": warmup, "threads": threads}
     with tempfile.TemporaryDirectory(prefix="phong-remeasure-workers-") as tmp, contextlib.ExitStack() as stack:
         workers: dict[str, list[Worker]] = {"A": [], "B": []}
-        for side in (a, b):
-            for k in range(processes):
+        for k in range(processes):             # started A, B, A, B, ...: neither side is always the first
+            for side in (a, b):
                 w = Worker(side, Path(tmp), k)
                 stack.callback(w.close)
                 workers[side.label].append(w)
