@@ -25,17 +25,19 @@ triangles (wide.py) the frame tested per sample instead of walking them.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass, field
 
 import drjit as dr
 import numpy as np
 
-from . import backend, camera, effects, geometry, lights, raster, shading, shadows, wide
+from . import backend, camera, effects, frozen, geometry, lights, raster, shading, shadows, wide
 from .materials import FittedTable, material_params
 from .scene import MODEL_LOBE, PHONG_PARAMETERS, AreaLight, Scene, SphereLight, SpotLight
 
 FLOAT32_MAX = 3.4028234e38
+FREEZE = os.environ.get("PHONG_FREEZE", "1") != "0"   # Renderer's default: frozen pixel passes (phong.frozen)
 
 
 class Timer:
@@ -170,7 +172,8 @@ class Renderer:
     lobe: a model of another lobe uploads its own coefficients on first use."""
 
     def __init__(self, scene: Scene, backend_name: str = "llvm", area_samples: int | None = None,
-                 shadow_settings=None, phong_parameters: str | None = None, fitted: FittedTable | None = None):
+                 shadow_settings=None, phong_parameters: str | None = None, fitted: FittedTable | None = None,
+                 freeze: bool | None = None):
         self.scene = scene
         self.shadow_settings = shadow_settings or scene.shadows
         self.phong_parameters = phong_parameters or scene.render.phong_parameters
@@ -194,11 +197,23 @@ class Renderer:
         self._shadow_maps = None     # (shadow settings they were built with, [ShadowMap per light])
         self.max_wide = wide.MAX_WIDE  # wide triangles a frame tests per sample (0: all walked as spans)
         self._kept = {}              # (shading, model) -> the Gouraud / flat pre-pass (render._pre_pass)
+        self.freeze = freeze if freeze is not None else FREEZE   # replay the pixel pass's kernels (phong.frozen)
+        self._passes = {}            # (shading, model, k, width, height, walked, freeze) -> frozen.FrozenPass
+
+    def _pixel_pass(self, method: str, model: str, k: int, width, height, walked: bool) -> frozen.FrozenPass:
+        """The frame's pixel pass (shading, box filter, r, g, b triples) for these settings, frozen
+        when ``self.freeze`` (phong.frozen); made once, kept until new shadow maps."""
+        key = (method, model, k, width, height, walked, self.freeze)
+        if key not in self._passes:
+            fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked)
+            self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
+        return self._passes[key]
 
     def drop_shadow_maps(self):
         """Forget the kept shadow maps: the next frame builds them again (to time a first frame)."""
         self._shadow_maps = None
         self._kept.clear()
+        self._passes.clear()
         for light in self.dev.lights:
             light.shadow = None
 
@@ -214,6 +229,7 @@ class Renderer:
                 self._shadow_maps = (self.shadow_settings, shadows.build_all(self.jit, dev, self.shadow_settings))
             state = "built"
             self._kept.clear()     # the pre-passes saw the old maps
+            self._passes.clear()   # and the pixel passes hold them
         for light, sm in zip(dev.lights, self._shadow_maps[1], strict=True):
             light.shadow = sm
         return state
@@ -281,16 +297,16 @@ class Renderer:
             self._overlapped[overlap_key] = vis.overlapped
         with timer("shade"):
             pre_pass = "none" if shading == "phong" else "kept" if (shading, model) in self._kept else "computed"
-            surf, terms, color = _shade(jit, dev, view, vis, k, shading, model, self._kept)
-            if k > 1:
-                inv = 1.0 / (k * k)
-                color = jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
             if buffers:
+                surf, terms, color = _shade(jit, dev, view, vis, k, shading, model, self._kept)
+                color = _box(jit, color, k)
                 dr.eval(color, terms, surf.obj, surf.tri, surf.n, surf.valid)
-            # r, g, b triples: numpy sees an (H, W, 3) image without a copy; left unevaluated until
-            # here, the colour is computed by the kernel that writes the triples
-            rgb = dr.ravel(color)
-            dr.eval(rgb)
+                rgb = dr.ravel(color)
+                dr.eval(rgb)
+            else:
+                pre = _pre_pass_of(jit, dev, shading, model, self._kept)
+                rgb = self._pixel_pass(shading, model, k, width, height, vis.walked)((vis.keys, vis.wide, pre))
+                dr.eval(rgb)
         with timer("resolve"):
             image = np.asarray(rgb).reshape(H, W, 3)
         total = time.perf_counter() - t_start
@@ -304,6 +320,40 @@ class Renderer:
         if buffers:
             frame.buffers = _buffers(jit, terms, surf, vis, H, W, k)
         return frame
+
+
+def _box(jit, color, k):
+    if k == 1:
+        return color
+    inv = 1.0 / (k * k)
+    return jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
+
+
+def _pre_pass_of(jit, dev, method, model, kept):
+    if method == "gouraud":
+        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
+                         lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
+    if method == "flat":
+        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model),
+                         lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
+    return None
+
+
+def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool):
+    """fn(dev, (keys, wide, pre)): the r, g, b triples of a frame's pixels from its visibility
+    keys, wide triangles and the Gouraud / flat pre-pass (:func:`_pre_pass`; None for Phong):
+    the samples shaded by ``method`` and box-filtered, as :func:`_shade` computes them."""
+    def f(dev, frame):
+        keys, wide, pre = frame
+        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wide, walked)
+        if method == "phong":
+            color = _radiance(shading.phong(jit, dev, surf, model))
+        elif method == "gouraud":
+            color = dr.minimum(shading.gouraud_radiance(jit, surf, pre[1]), FLOAT32_MAX)
+        else:
+            color = _as_rgb(jit, surf.at_triangle(jit.module.Array4f, pre[1]))
+        return dr.ravel(_box(jit, color, k))
+    return f
 
 
 def _depth_test(vis) -> str:

@@ -1,0 +1,105 @@
+"""Frozen pixel passes (phong/frozen.py): the same image to the bit, traced once per Renderer."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+
+import drjit as dr
+import numpy as np
+import pytest
+
+import phong
+from phong import frozen
+from tests.builders import ROOT, SUITE, camera_at, glossy, plane, scene_doc, sphere
+
+SIZE = 24          # every suite scene, small: the passes' kernels are the same at every size
+MODELS = ("physical", "classic")
+
+
+def frames(renderer, shading, model, n):
+    return [renderer.render(shading, model, width=SIZE, height=SIZE) for _ in range(n)]
+
+
+@pytest.mark.parametrize("path", sorted(SUITE.glob("*.toml")), ids=lambda p: p.stem)
+def test_every_suite_scene_is_the_same_frozen_unfrozen_and_fresh(path):
+    """Per suite scene, every shading and three models: a frozen Renderer's first frame (traced
+    and recorded) and its next (replayed), an unfrozen Renderer's frame and a fresh frozen
+    Renderer's give the same bits; the frozen one recorded each pass once."""
+    scene = phong.load_scene(path)
+    warm, cold = phong.Renderer(scene, freeze=True), phong.Renderer(scene, freeze=False)
+    for model in MODELS:
+        for shading in ("flat", "gouraud", "phong"):
+            got = frames(warm, shading, model, 2)
+            reference = cold.render(shading, model, width=SIZE, height=SIZE)
+            for i, f in enumerate(got):
+                assert np.array_equal(f.image, reference.image), (path.stem, model, shading, i)
+            assert np.isfinite(reference.image).all()
+    fresh = phong.Renderer(scene, freeze=True).render("phong", "classic", width=SIZE, height=SIZE)
+    assert np.array_equal(fresh.image, cold.render("phong", "classic", width=SIZE, height=SIZE).image)
+    assert warm._passes and all(p.recordings == 1 for p in warm._passes.values()), path.stem
+    assert all(p.recordings == 0 for p in cold._passes.values())
+
+
+def test_a_pass_is_recorded_once_per_setting_and_again_after_new_shadow_maps():
+    """A pass per (shading, model, supersampling, size): each recorded once over many frames;
+    new shadow maps make new passes (the old ones held the old maps), and the image stays."""
+    scene = phong.parse_scene(scene_doc(
+        camera=camera_at((0, 1.5, 4), target=(0, 0, 0), fov=40, size=32), materials=[glossy(0.5, 0.3, 20)],
+        objects=[sphere(subdivisions=2), plane(center=(0, -1, 0), normal=(0, 1, 0), size=(6, 6))],
+        lights=[{"type": "point", "position": [1, 3, 2], "intensity": 9}]))
+    r = phong.Renderer(scene)
+    assert r.freeze is True
+    first = {}
+    for _ in range(4):
+        for k in (1, 2):
+            for size in (16, 20):
+                f = r.render("phong", "classic", supersample=k, width=size, height=size)
+                first.setdefault((k, size), f.image)
+                assert np.array_equal(f.image, first[(k, size)])
+    assert len(r._passes) == 4 and [p.recordings for p in r._passes.values()] == [1, 1, 1, 1]
+    assert r.effects.shadows
+    r.drop_shadow_maps()
+    again = r.render("phong", "classic", supersample=2, width=20, height=20)
+    assert again.stats["shadow_maps"] == "built" and len(r._passes) == 1
+    assert np.array_equal(again.image, first[(2, 20)])
+
+
+def test_buffers_frames_are_not_frozen_and_agree():
+    """A frame that asks for buffers shades unfrozen (it keeps the terms) and gives the image of
+    the frozen frames."""
+    scene = phong.load_scene(SUITE / "sphere-point.toml")
+    r = phong.Renderer(scene)
+    a = r.render("gouraud", "classic", width=SIZE, height=SIZE)
+    b = r.render("gouraud", "classic", width=SIZE, height=SIZE, buffers=True)
+    assert np.array_equal(a.image, b.image) and "depth" in b.buffers
+
+
+def test_the_switch_turns_freezing_off_for_every_renderer():
+    """PHONG_FREEZE=0 in the environment: Renderers trace every frame (no recording)."""
+    code = ("import phong; from tests.builders import SUITE; r = phong.Renderer(phong.load_scene(SUITE / "
+            "'sphere-point.toml')); r.render(width=8, height=8); "
+            "print(r.freeze, [p.recordings for p in r._passes.values()])")
+    env = dict(os.environ, PHONG_FREEZE="0", PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False [0]"
+
+
+@dataclass
+class Node:
+    x: object
+    items: list
+    name: str = "n"
+
+
+def test_arrays_and_rebuild_keep_the_structure_and_the_plain_values():
+    Float = dr.llvm.Float
+    a, b, c = Float(1.0, 2.0), Float(3.0), Float(4.0, 5.0, 6.0)
+    tree = (Node(a, [b, {"k": c, "plain": 7}], "top"), 2.5)
+    assert [dr.width(v) for v in frozen.arrays(tree)] == [2, 1, 3]
+    out = frozen.rebuild(tree, iter([c, a, b]))
+    assert out[1] == 2.5 and out[0].name == "top" and out[0].items[1]["plain"] == 7
+    assert [v for v in frozen.arrays(out)] == [c, a, b]
+    assert tree[0].x is a       # the tree itself is not changed
