@@ -13,7 +13,8 @@ Primitives (local frame, then the object's ``center``, then its transform):
 - cylinder: ``radius``, ``height`` along +y, 8 * 2^s sections, capped, caps with their own vertices;
 - torus: ``major_radius`` R in the xz plane, ``minor_radius`` r, 8 * 2^s x 4 * 2^s sections;
 - mesh: any file trimesh reads, path relative to the scene file; its zero-area triangles are dropped
-  (:func:`drop_degenerate`).
+  (:func:`drop_degenerate`), its triangles and vertices put in a space-filling curve's order
+  (:func:`spatial_order`: a file's own order can cost a frame half its time in cache misses).
 
 Normals: ``smooth`` is the area-weighted average of the faces around a vertex (n_v = normalize(
 sum_f A_f n_f)); ``face`` gives every triangle its own vertices with the face normal; ``analytic``
@@ -276,7 +277,42 @@ def object_mesh(obj: Object, scene_file=None, index: int = 0) -> Mesh:
     else:
         p = transform_points(p, m)
         n = smooth_normals(p, f)
+    if obj.shape == "mesh":
+        p, n, f = spatial_order(p, n, f)
     return Mesh(p, n, f.astype(np.int32), closed)
+
+
+MORTON_BITS = 10   # per axis: a 1024^3 grid over the bounding box
+
+
+def _spread(q):
+    """The bits of ``q`` (uint64 < 2^10) two zeros apart, for a 3-d Morton code."""
+    q = q & 0x3FF
+    q = (q | (q << 16)) & 0x030000FF
+    q = (q | (q << 8)) & 0x0300F00F
+    q = (q | (q << 4)) & 0x030C30C3
+    return (q | (q << 2)) & 0x09249249
+
+
+def spatial_order(p, n, f):
+    """The mesh with its triangles along a Z-order (Morton) curve of their centroids and its
+    vertices numbered by first use: neighbours in the image are neighbours in memory, so a
+    frame's gathers hit the cache whatever order the file had. The same positions and normals
+    (only their order changes): every triangle is the same bits. The sort is stable: triangles
+    with one centroid (duplicates) keep their order, and so their depth-test ties."""
+    if len(f) < 2:
+        return p, n, f
+    c = p[f].mean(axis=1)
+    lo, hi = c.min(axis=0), c.max(axis=0)
+    scale = (2 ** MORTON_BITS - 1) / np.where(hi > lo, hi - lo, 1.0)
+    q = np.clip(((c - lo) * scale).astype(np.int64), 0, 2 ** MORTON_BITS - 1).astype(np.uint64)
+    code = _spread(q[:, 0]) | (_spread(q[:, 1]) << np.uint64(1)) | (_spread(q[:, 2]) << np.uint64(2))
+    f = f[np.argsort(code, kind="stable")]
+    used, first = np.unique(f.ravel(), return_index=True)
+    old = np.full(len(p), -1, dtype=np.int64)
+    order = used[np.argsort(first, kind="stable")]            # vertices by first use
+    old[order] = np.arange(len(order))
+    return p[order], n[order], old[f].astype(f.dtype)
 
 
 def _watertight(p, f) -> bool:
