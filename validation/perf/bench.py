@@ -45,7 +45,12 @@ Beside the two renderers, in the same run:
   frame's bytes once would take, ``floor = W H (12 + 8) bytes / bandwidth`` (the float RGB image
   and one 8-byte visibility key per pixel; llvmpipe's RGBA32F colour and 32-bit depth are 20
   bytes a pixel too), with native's ratio to it;
-- the target: every case at or below TARGET_RATIO (0.5) times llvmpipe, said case by case;
+- sizes: the cases at 96 x 96, 256 x 256, 1024 x 1024 and 3840 x 2160 (``sizes``), each with its
+  ratio; the scaling tables and the memory case at ``size`` (1024);
+- the fixed cost of a frame, per size and shading: both sides drawing the EMPTY frame (the quad
+  behind the camera: nothing on screen), beside every case of that size;
+- the target: every case at or below TARGET_RATIO (0.5) times llvmpipe, said case by case, with the
+  time native is over it (native - 0.5 x llvmpipe) and that size's fixed cost where it is missed;
 - first frames of the suite's scenes (``suite_first_frames``): with Dr.Jit's kernel cache warm
   (each scene rendered once before), ``phong.Renderer(scene)`` with its geometry built from the
   scene file again, its first frame (shadow maps built) and its next frames (maps kept), at the
@@ -93,7 +98,8 @@ FRAME_BYTES_PER_PIXEL = 12 + 8  # float RGB + one 8-byte visibility key
 @dataclass(frozen=True)
 class BenchSettings:
     """What one benchmark run measures."""
-    size: int = 1024
+    size: int = 1024                  # the scaling tables' and the memory case's size
+    sizes: tuple = ((96, 96), (256, 256), (1024, 1024), (3840, 2160))   # (width, height) of the cases
     frames: int = 20
     warmup: int = 3
     pause: float = 0.02      # seconds of idle before every frame (see Bench.case)
@@ -111,7 +117,8 @@ class BenchSettings:
 
 
 FULL = BenchSettings()
-QUICK = BenchSettings(size=96, frames=3, warmup=1, pause=0.002, meshes=("icosphere-2", "icosphere-3", "quad"),
+QUICK = BenchSettings(size=96, sizes=((96, 96),), frames=3, warmup=1, pause=0.002,
+                 meshes=("icosphere-2", "icosphere-3", "quad"),
                  scaling_sizes=(32, 48, 64, 96, 128), scaling_fixed_mesh="icosphere-3",
                  scaling_meshes=("icosphere-0", "icosphere-1", "icosphere-2", "icosphere-3", "icosphere-4"),
                  quick=True, suite=("sphere-point.toml", "mesh-knot.toml"), memory_mesh="icosphere-4",
@@ -121,8 +128,11 @@ QUICK = BenchSettings(size=96, frames=3, warmup=1, pause=0.002, meshes=("icosphe
 
 # --------------------------------------------------------------------------- the scenes
 
+EMPTY = "empty"   # the fixed cost's frame: the quad behind the camera, nothing on screen
+
+
 def mesh_triangles(mesh: str) -> int:
-    if mesh == "quad":
+    if mesh in ("quad", EMPTY):
         return 2
     return 20 * 4 ** subdivisions_of(mesh)
 
@@ -134,18 +144,25 @@ def subdivisions_of(mesh: str) -> int:
     return int(s)
 
 
-def bench_scene(mesh: str, size: int):
-    """The benchmark frame: an icosphere of radius 1 (about half the image), or a 2-triangle quad
-    that covers the whole image, under one point light and a little ambient light, classic model.
+def bench_scene(mesh: str, size: int, height: int | None = None):
+    """The benchmark frame, ``size`` x ``height`` (default square): an icosphere of radius 1 (about
+    half the image's height), a 2-triangle quad that covers the whole image, or (EMPTY) that quad
+    behind the camera: a frame with nothing on screen, the fixed cost of a frame. One point light
+    and a little ambient light, classic model.
 
     Values stay below 1, so the display transform of the image comparison does not clip."""
+    height = height or size
+    aspect = max(size / height, 1.0)
     cam = Camera(eye=(0.0, 0.0, 3.5), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=40.0,
-                 width=size, height=size)
+                 width=size, height=height)
     mat = Material(name="plastic", bsdf="phong", diffuse=(0.6, 0.35, 0.2), specular=(0.35, 0.35, 0.35),
                    exponent=40.0, ambient=(0.6, 0.35, 0.2))
-    if mesh == "quad":
-        # the image spans +-3.5 tan(20 deg) = +-1.27 at z = 0: a 2.6 m square covers it
-        obj = Object(shape="plane", material="plastic", normal=(0.0, 0.0, 1.0), size=(2.6, 2.6), subdivisions=0)
+    if mesh in ("quad", EMPTY):
+        # the image spans +-3.5 tan(20 deg) = +-1.27 vertically at z = 0 (aspect times that across):
+        # a 2.6 m square, as wide as the image, covers it; EMPTY puts it 6.5 m behind the eye
+        centre = (0.0, 0.0, 10.0) if mesh == EMPTY else (0.0, 0.0, 0.0)
+        obj = Object(shape="plane", material="plastic", normal=(0.0, 0.0, 1.0), size=(2.6 * aspect, 2.6),
+                     subdivisions=0, center=centre)
     else:
         obj = Object(shape="sphere", material="plastic", radius=1.0, subdivisions=subdivisions_of(mesh))
     return Scene(name=f"bench-{mesh}", camera=cam, materials=(mat,), objects=(obj,),
@@ -219,9 +236,10 @@ def copy_bandwidth(mib: int = 512, repeats: int = 5) -> dict:
             "statistic": "median", "what": "np.copyto of a float32 array, bytes copied per second"}
 
 
-def floor_of(size: int, bandwidth: dict, native_s: float) -> dict:
-    """The time moving a size x size frame's bytes once takes at ``bandwidth``, and native's ratio."""
-    nbytes = size * size * FRAME_BYTES_PER_PIXEL
+def floor_of(size: int, bandwidth: dict, native_s: float, height: int | None = None) -> dict:
+    """The time moving a size x height (default square) frame's bytes once takes at ``bandwidth``,
+    and native's ratio."""
+    nbytes = size * (height or size) * FRAME_BYTES_PER_PIXEL
     floor_s = nbytes / bandwidth["bytes_per_s"]
     return {"bytes": nbytes, "seconds": floor_s, "native_over_floor": native_s / floor_s}
 
@@ -335,12 +353,12 @@ class Bench:
         self.results: dict[tuple[str, int, str], dict] = {}
         self._loaded = None
 
-    def _load(self, mesh: str, size: int):
-        key = (mesh, size)
+    def _load(self, mesh: str, size: int, height: int):
+        key = (mesh, size, height)
         if self._loaded and self._loaded[0] == key:
             return self._loaded[1:]
         self.close()
-        scene = bench_scene(mesh, size)
+        scene = bench_scene(mesh, size, height)
         t0 = time.perf_counter()
         renderer = phong.Renderer(scene, backend_name=self.s.backend)
         t1 = time.perf_counter()
@@ -348,12 +366,14 @@ class Bench:
         self._loaded = (key, renderer, glmesh, t1 - t0)
         return self._loaded[1:]
 
-    def case(self, mesh: str, size: int, shading: str, memory: bool = True) -> dict:
-        key = (mesh, size, shading)
+    def case(self, mesh: str, size: int, shading: str, memory: bool = True, height: int | None = None) -> dict:
+        """One mesh at ``size`` x ``height`` (default square) in one shading: both sides' frames."""
+        height = height or size
+        key = (mesh, size, shading) if height == size else (mesh, size, height, shading)
         if key in self.results:
             return self.results[key]
-        self.progress(f"{mesh} ({mesh_triangles(mesh):,} triangles), {size} x {size}, {shading}")
-        renderer, glmesh, setup_s = self._load(mesh, size)
+        self.progress(f"{mesh} ({mesh_triangles(mesh):,} triangles), {size} x {height}, {shading}")
+        renderer, glmesh, setup_s = self._load(mesh, size, height)
         frames = {"native": [], "llvmpipe": [], "llvmpipe_no_readback": []}
         passes: dict[str, list] = {}
         first = {}
@@ -389,7 +409,8 @@ class Bench:
                         frames["llvmpipe_no_readback"].append(dt_draw)
                 last[side] = img
         out = {
-            "mesh": mesh, "triangles": glmesh.triangles, "size": size, "pixels": size * size,
+            "mesh": mesh, "triangles": glmesh.triangles, "size": size, "width": size, "height": height,
+            "pixels": size * height,
             "shading": shading, "frames": self.s.frames, "warmup": self.s.warmup,
             "native": {"median_s": median(frames["native"]), **_min_and_quartiles(frames["native"]),
                        "first_frame_s": first["native"], "frames_s": frames["native"],
@@ -406,7 +427,7 @@ class Bench:
         out["ratio_no_readback"] = out["native"]["median_s"] / out["llvmpipe"]["median_no_readback_s"]
         out["meets_target"] = out["ratio"] <= TARGET_RATIO
         if self.bandwidth:
-            out["floor"] = floor_of(size, self.bandwidth, out["native"]["median_s"])
+            out["floor"] = floor_of(size, self.bandwidth, out["native"]["median_s"], height)
         out["image"] = compare_images(last["native"], last["llvmpipe"])
         if memory:
             out["native"]["memory"] = memory_probe(lambda: renderer.render(shading, "classic"), self.s.backend)
@@ -421,6 +442,28 @@ class Bench:
             self.gl.release(self._loaded[2])
             self._loaded = None
             gc.collect()
+
+
+def size_name(width: int, height: int) -> str:
+    return f"{width}x{height}"
+
+
+def fixed_cost(case: dict) -> dict:
+    """The EMPTY case as a fixed cost: each side's median frame with nothing on screen."""
+    return {"width": case["width"], "height": case["height"], "shading": case["shading"],
+            "native_s": case["native"]["median_s"], "llvmpipe_s": case["llvmpipe"]["median_s"],
+            "native_breakdown_s": case["native"]["breakdown_s"], "ratio": case["ratio"]}
+
+
+def with_fixed_cost(case: dict, fixed: list) -> dict:
+    """``case`` with its size's and shading's fixed cost (``fixed``: fixed_cost rows) and, against
+    the target, the time native is over TARGET_RATIO x llvmpipe (negative: under it)."""
+    row = next(f for f in fixed if (f["width"], f["height"], f["shading"]) ==
+               (case["width"], case["height"], case["shading"]))
+    case["fixed_cost_s"] = row["native_s"]
+    case["over_fixed_s"] = case["native"]["median_s"] - row["native_s"]
+    case["over_target_s"] = case["native"]["median_s"] - TARGET_RATIO * case["llvmpipe"]["median_s"]
+    return case
 
 
 def fit_exponent(x, y) -> float:
@@ -481,10 +524,13 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
         phong.backend.types_for(settings.backend)
         bandwidth = copy_bandwidth(settings.bandwidth_mib)
         bench = Bench(settings, gl, progress, bandwidth)
-        cases = []
-        for mesh in settings.meshes:
+        cases, fixed = [], []
+        for width, height in settings.sizes:
             for shading in SHADINGS:
-                cases.append(bench.case(mesh, settings.size, shading))
+                fixed.append(fixed_cost(bench.case(EMPTY, width, shading, memory=False, height=height)))
+            for mesh in settings.meshes:
+                for shading in SHADINGS:
+                    cases.append(with_fixed_cost(bench.case(mesh, width, shading, height=height), fixed))
         scaling = None
         if settings.scaling:
             px = [bench.case(settings.scaling_fixed_mesh, size, "phong") for size in settings.scaling_sizes]
@@ -502,12 +548,18 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
     finally:
         gl_info = {"renderer": gl.renderer, "version": gl.version, "threads": gl.threads}
         gl.close()
-    ratios = {s: {c["mesh"]: c["ratio"] for c in cases if c["shading"] == s} for s in SHADINGS}
+    by_size = {size_name(w, h): {s: {c["mesh"]: c["ratio"] for c in cases if c["shading"] == s
+                                     and (c["width"], c["height"]) == (w, h)} for s in SHADINGS}
+               for w, h in settings.sizes}
+    main = (settings.size, settings.size) if (settings.size, settings.size) in settings.sizes else settings.sizes[-1]
+    ratios = by_size[size_name(*main)]
     worst = max(cases, key=lambda c: c["ratio"])
-    heaviest = max(bench.results.values(), key=lambda c: c["native"]["memory"]["peak_rss_mib"])
+    heaviest = max((c for c in bench.results.values() if "memory" in c["native"]),
+                   key=lambda c: c["native"]["memory"]["peak_rss_mib"])
     first = max(bench.results.values(), key=lambda c: c["native"]["first_frame_s"])
     return {
-        "settings": {"size": settings.size, "frames": settings.frames, "warmup": settings.warmup,
+        "settings": {"size": settings.size, "sizes": [list(wh) for wh in settings.sizes],
+                     "frames": settings.frames, "warmup": settings.warmup,
                      "pause": settings.pause,
                      "meshes": list(settings.meshes), "quick": settings.quick, "backend": settings.backend,
                      "model": "classic", "statistic": "median",
@@ -521,8 +573,16 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
                         "phong": phong.__version__, "python": platform.python_version(),
                         "machine": platform.machine(), "cpus": os.cpu_count(), "processor": cpu_name() or "?"},
         "ratios": ratios,
+        "ratios_size": size_name(*main),
+        "ratios_by_size": by_size,
+        "fixed_cost": fixed,
         "target": {"ratio": TARGET_RATIO, "met": all(c["meets_target"] for c in cases),
-                   "worst": {"mesh": worst["mesh"], "shading": worst["shading"], "ratio": worst["ratio"]}},
+                   "worst": {"mesh": worst["mesh"], "shading": worst["shading"], "ratio": worst["ratio"],
+                             "width": worst["width"], "height": worst["height"],
+                             "over_target_s": worst.get("over_target_s"), "fixed_cost_s": worst.get("fixed_cost_s")},
+                   "missed": [{"mesh": c["mesh"], "shading": c["shading"], "width": c["width"], "height": c["height"],
+                               "ratio": c["ratio"], "over_target_s": c.get("over_target_s"),
+                               "fixed_cost_s": c.get("fixed_cost_s")} for c in cases if not c["meets_target"]]},
         "bandwidth": bandwidth,
         "cases": cases,
         "scaling": scaling,
@@ -543,6 +603,10 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
 
 # --------------------------------------------------------------------------- output
 
+def _size(c: dict) -> str:
+    return f"{c.get('width', c.get('size'))}x{c.get('height', c.get('size'))}"
+
+
 def _ms(x):
     return f"{1e3 * x:.2f}" if x is not None else "-"
 
@@ -553,17 +617,18 @@ def print_report(res: dict, console=None):
     console.print(f"phong-validate bench: native (Dr.Jit {env['drjit']}, {st['backend']}, "
                   f"{env['drjit_threads']} threads) against {env['llvmpipe']['renderer']} "
                   f"({env['llvmpipe']['version']}, threads {env['llvmpipe']['threads']}) on {env['processor']}")
-    console.print(f"{st['size']} x {st['size']}, classic Phong model, back faces culled; medians of "
+    sizes = ", ".join(f"{w} x {h}" for w, h in st.get("sizes", [(st["size"], st["size"])]))
+    console.print(f"{sizes}, classic Phong model, back faces culled; medians of "
                   f"{st['frames']} frames after {st['warmup']} warm-up frames, the two sides alternated "
                   f"frame by frame, {1e3 * st['pause']:.0f} ms idle before each frame")
     t = Table(title="time per frame (ms) and native / llvmpipe", title_justify="left")
-    for col in ("mesh", "triangles", "shading", "native", "(p25-p75)", "llvmpipe", "(p25-p75) ", "llvmpipe draw",
-                "ratio", "ratio (draw)", "mean |d|", "max |d|", "> 1/255"):
+    for col in ("size", "mesh", "triangles", "shading", "native", "(p25-p75)", "llvmpipe", "(p25-p75) ",
+                "llvmpipe draw", "ratio", "ratio (draw)", "mean |d|", "max |d|", "> 1/255"):
         t.add_column(col, justify="left" if col in ("mesh", "shading") else "right")
     for c in res["cases"]:
         im = c["image"]
         n, g = c["native"], c["llvmpipe"]
-        t.add_row(c["mesh"], f"{c['triangles']:,}", c["shading"], _ms(n["median_s"]),
+        t.add_row(_size(c), c["mesh"], f"{c['triangles']:,}", c["shading"], _ms(n["median_s"]),
                   f"{_ms(n['p25_s'])}-{_ms(n['p75_s'])}", _ms(g["median_s"]), f"{_ms(g['p25_s'])}-{_ms(g['p75_s'])}",
                   _ms(g["median_no_readback_s"]),
                   f"{c['ratio']:.2f}", f"{c['ratio_no_readback']:.2f}", f"{im['mean_abs']:.2e}",
@@ -622,15 +687,27 @@ def _print_targets(res: dict, console):
     bw = res.get("bandwidth")
     t = Table(title=f"against the target (native <= {TARGET_RATIO} x llvmpipe) and the memory floor",
               title_justify="left")
-    for col in ("mesh", "shading", "native ms", "llvmpipe ms", "ratio", f"<= {TARGET_RATIO}", "floor ms",
-                "native / floor"):
+    for col in ("size", "mesh", "shading", "native ms", "llvmpipe ms", "ratio", f"<= {TARGET_RATIO}",
+                "over target ms", "fixed ms", "floor ms", "native / floor"):
         t.add_column(col, justify="left" if col in ("mesh", "shading") else "right")
     for c in res["cases"]:
         fl = c.get("floor") or {}
-        t.add_row(c["mesh"], c["shading"], _ms(c["native"]["median_s"]), _ms(c["llvmpipe"]["median_s"]),
-                  f"{c['ratio']:.2f}", "yes" if c["meets_target"] else "NO", _ms(fl.get("seconds")),
-                  f"{fl['native_over_floor']:.1f}" if fl else "-")
+        t.add_row(_size(c), c["mesh"], c["shading"], _ms(c["native"]["median_s"]), _ms(c["llvmpipe"]["median_s"]),
+                  f"{c['ratio']:.2f}", "yes" if c["meets_target"] else "NO", _ms(c.get("over_target_s")),
+                  _ms(c.get("fixed_cost_s")), _ms(fl.get("seconds")), f"{fl['native_over_floor']:.1f}" if fl else "-")
     console.print(t)
+    console.print(f"over target: native - {TARGET_RATIO} x llvmpipe, the time left to cut (negative: under the "
+                  f"target); fixed: native's frame of the same size and shading with nothing on screen")
+    if res.get("fixed_cost"):
+        f = Table(title="the fixed cost of a frame: nothing on screen (the quad behind the camera), ms",
+                  title_justify="left")
+        for col in ("size", "shading", "native", "llvmpipe", "ratio", "native setup", "native shade"):
+            f.add_column(col, justify="left" if col == "shading" else "right")
+        for r in res["fixed_cost"]:
+            bd = r["native_breakdown_s"]
+            f.add_row(_size(r), r["shading"], _ms(r["native_s"]), _ms(r["llvmpipe_s"]), f"{r['ratio']:.2f}",
+                      _ms(bd.get("setup")), _ms(bd.get("shade")))
+        console.print(f)
     if bw:
         console.print(f"memory bandwidth: {bw['bytes_per_s'] / 1e9:.1f} GB/s copied ({bw['what']}, "
                       f"{bw['bytes'] / 2 ** 20:.0f} MiB, median of {bw['repeats']}); floor: the frame's "
@@ -667,9 +744,14 @@ def _print_first_frames(res: dict, console):
 def summary(res: dict) -> str:
     """The answers in words."""
     lines = []
-    for s in SHADINGS:
-        r = res["ratios"][s]
-        lines.append(f"native / llvmpipe, {s}: " + ", ".join(f"{m} {v:.2f}" for m, v in r.items()))
+    for size, ratios in res.get("ratios_by_size", {"": res["ratios"]}).items():
+        for s in SHADINGS:
+            lines.append(f"native / llvmpipe{', ' + size if size else ''}, {s}: "
+                         + ", ".join(f"{m} {v:.2f}" for m, v in ratios[s].items()))
+    for r in res.get("fixed_cost", []):
+        if r["shading"] == "phong":
+            lines.append(f"fixed cost of a frame (nothing on screen), {_size(r)}, phong: native "
+                         f"{_ms(r['native_s'])} ms, llvmpipe {_ms(r['llvmpipe_s'])} ms")
     worst = max(res["cases"], key=lambda c: c["image"]["share_over_1_255"])
     mean = max(c["image"]["mean_abs"] for c in res["cases"])
     mx = max(c["image"]["max_abs"] for c in res["cases"])
@@ -690,7 +772,12 @@ def summary(res: dict) -> str:
     if tg:
         w = tg["worst"]
         lines.append(f"target native <= {tg['ratio']} x llvmpipe in every case: {'met' if tg['met'] else 'NOT met'} "
-                     f"(highest ratio {w['ratio']:.2f}: {w['mesh']}, {w['shading']})")
+                     f"(highest ratio {w['ratio']:.2f}: {w['mesh']}, {w['shading']}"
+                     f"{', ' + _size(w) if 'width' in w else ''})")
+        for m in tg.get("missed", []):
+            if m.get("over_target_s") is not None:
+                lines.append(f"  missed: {m['mesh']}, {m['shading']}, {_size(m)}: {_ms(m['over_target_s'])} ms over "
+                             f"the target; the frame's fixed cost (nothing on screen) is {_ms(m['fixed_cost_s'])} ms")
     floors = [c["floor"]["native_over_floor"] for c in res["cases"] if c.get("floor")]
     if floors:
         lines.append(f"native / memory floor: {min(floors):.1f} to {max(floors):.1f} "

@@ -134,6 +134,19 @@ def test_quick_json_end_to_end(tmp_path, capsys):
         assert f["native_over_floor"] == pytest.approx(c["native"]["median_s"] / f["seconds"], rel=1e-12)
         assert c["meets_target"] == (c["ratio"] <= 0.5)
     assert r["target"]["met"] == all(c["meets_target"] for c in r["cases"])
+    # the fixed cost: a frame with nothing on screen, per size and shading, beside every case
+    assert r["settings"]["sizes"] == [[96, 96]] and set(r["ratios_by_size"]) == {"96x96"}
+    assert r["ratios_by_size"]["96x96"] == r["ratios"]
+    fixed = {(f["width"], f["height"], f["shading"]): f for f in r["fixed_cost"]}
+    assert set(fixed) == {(96, 96, s) for s in bench.SHADINGS}
+    for c in r["cases"]:
+        f = fixed[(c["width"], c["height"], c["shading"])]
+        assert _finite_positive(f["native_s"]) and _finite_positive(f["llvmpipe_s"])
+        assert c["fixed_cost_s"] == f["native_s"]
+        assert c["over_target_s"] == pytest.approx(c["native"]["median_s"] - 0.5 * c["llvmpipe"]["median_s"], rel=1e-12)
+    missed = {(m["mesh"], m["shading"]) for m in r["target"]["missed"]}
+    assert missed == {(c["mesh"], c["shading"]) for c in r["cases"] if not c["meets_target"]}
+    assert "the fixed cost of a frame" in captured.out
     assert r["target"]["worst"]["ratio"] == max(c["ratio"] for c in r["cases"])
     # first frames of suite scenes: the knot builds its shadow maps, the lone sphere needs none
     ff = {x["scene"]: x for x in r["suite_first_frames"]["scenes"]}
@@ -182,3 +195,19 @@ def test_missing_moderngl_exits_2_with_the_extra_to_install(monkeypatch, capsys)
     rc = phong_validate(["bench", "--quick", "--no-scaling"])
     err = capsys.readouterr().err
     assert rc == 2 and "phong-validation[bench]" in err and "moderngl" in err
+
+
+def test_bench_frames_at_16_9_the_quad_covers_it_and_the_empty_frame_is_black():
+    """The 3840 x 2160 case's scene, small: the quad covers every pixel, the empty frame none."""
+    quad = phong.Renderer(bench.bench_scene("quad", 64, 36)).render("phong", "classic")
+    assert quad.image.shape == (36, 64, 3) and (quad.image.max(axis=-1) > 0).all()
+    empty = phong.Renderer(bench.bench_scene(bench.EMPTY, 64, 36)).render("phong", "classic")
+    assert empty.stats["screen_triangles"] == 0 or empty.stats["fragments"] == 0
+    assert (empty.image == 0).all()
+
+
+def test_bad_sizes_exit_2_naming_the_option(capsys):
+    with pytest.raises(SystemExit) as e:
+        phong_validate(["bench", "--sizes", "96x96,3840by2160"])
+    assert e.value.code == 2
+    assert "--sizes" in capsys.readouterr().err
