@@ -15,9 +15,10 @@ scene) are collected once; those of the per-frame part (``dynamic``: the visibil
 wide triangles) every frame, and their structure (the length of each list) is part of the key
 under which Dr.Jit keeps a recording: a change records again, never replays the wrong kernels.
 
-Whoever makes a FrozenPass must make a new one when the plain values of ``static`` change; the
-Renderer keys its passes by shading, model, supersampling, size and what raster found (whether
-anything was walked), and drops them when it builds new shadow maps.
+The Renderer keys its passes by shading, model, supersampling, size and what raster found
+(whether anything was walked); new shadow maps (new arrays in ``static``) go to a pass through
+:meth:`FrozenPass.refresh`, which checks that the plain values around them are those recorded
+(else the Renderer makes a new pass), so rebuilding maps of the same settings records nothing.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ import dataclasses
 import gc
 
 import drjit as dr
+import numpy as np
 
 
 def arrays(tree) -> list:
@@ -80,6 +82,7 @@ class FrozenPass:
         self.fn, self.freeze = fn, freeze
         self._fixed = _Fixed(static)
         self._static_arrays = tuple(arrays(static))
+        self._signature = _shape(static)
         fixed = self._fixed
 
         # refers to no FrozenPass: a reference cycle through a frozen function, torn down by the
@@ -88,6 +91,16 @@ class FrozenPass:
             return fn(rebuild(fixed.static, iter(static_arrays)), rebuild(fixed.template, iter(dynamic_arrays)))
 
         self._frozen = dr.freeze(replay)
+
+    def refresh(self, static) -> bool:
+        """Take the arrays of ``static`` (new shadow maps, say) for the next replays; True if that
+        is possible (its structure and plain values are those recorded), else False (make a
+        new FrozenPass)."""
+        if _shape(static) != self._signature:
+            return False
+        self._fixed.static = static
+        self._static_arrays = tuple(arrays(static))
+        return True
 
     @property
     def recordings(self) -> int:
@@ -110,10 +123,12 @@ class FrozenPass:
 
 
 def _shape(x):
-    """The structure of ``x`` as plain values (the lengths of its lists; no arrays): a change
-    in it makes Dr.Jit record the pass again."""
+    """The structure of ``x`` as plain values (the lengths of its lists, its numbers; no Dr.Jit
+    arrays): a change in it makes Dr.Jit record the pass again."""
     if dr.is_array_v(x):
         return 0
+    if isinstance(x, np.ndarray):
+        return (x.shape, x.tobytes())
     if isinstance(x, (list, tuple)):
         return tuple(_shape(v) for v in x)
     if isinstance(x, dict):

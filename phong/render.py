@@ -199,21 +199,26 @@ class Renderer:
         self._kept = {}              # (shading, model) -> the Gouraud / flat pre-pass (render._pre_pass)
         self.freeze = freeze if freeze is not None else FREEZE   # replay the pixel pass's kernels (phong.frozen)
         self._passes = {}            # (shading, model, k, width, height, walked, freeze) -> frozen.FrozenPass
+        self._maps_built = 0         # shadow maps built so far; a pass made or refreshed after the n-th has n
 
     def _pixel_pass(self, method: str, model: str, k: int, width, height, walked: bool) -> frozen.FrozenPass:
         """The frame's pixel pass (shading, box filter, r, g, b triples) for these settings, frozen
-        when ``self.freeze`` (phong.frozen); made once, kept until new shadow maps."""
+        when ``self.freeze`` (phong.frozen); made once, given the arrays of new shadow maps, made
+        again only where those maps' settings changed."""
         key = (method, model, k, width, height, walked, self.freeze)
-        if key not in self._passes:
+        found = self._passes.get(key)
+        if found is not None and found.maps != self._maps_built:
+            found = found if found.refresh(self._device(model)) else None
+        if found is None:
             fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked)
-            self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
-        return self._passes[key]
+            found = self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
+        found.maps = self._maps_built
+        return found
 
     def drop_shadow_maps(self):
         """Forget the kept shadow maps: the next frame builds them again (to time a first frame)."""
         self._shadow_maps = None
         self._kept.clear()
-        self._passes.clear()
         for light in self.dev.lights:
             light.shadow = None
 
@@ -229,7 +234,7 @@ class Renderer:
                 self._shadow_maps = (self.shadow_settings, shadows.build_all(self.jit, dev, self.shadow_settings))
             state = "built"
             self._kept.clear()     # the pre-passes saw the old maps
-            self._passes.clear()   # and the pixel passes hold them
+            self._maps_built += 1  # and the pixel passes hold them: refreshed on their next frame
         for light, sm in zip(dev.lights, self._shadow_maps[1], strict=True):
             light.shadow = sm
         return state

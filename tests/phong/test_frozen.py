@@ -1,6 +1,7 @@
 """Frozen pixel passes (phong/frozen.py): the same image to the bit, traced once per Renderer."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -42,9 +43,11 @@ def test_every_suite_scene_is_the_same_frozen_unfrozen_and_fresh(path):
     assert all(p.recordings == 0 for p in cold._passes.values())
 
 
-def test_a_pass_is_recorded_once_per_setting_and_again_after_new_shadow_maps():
-    """A pass per (shading, model, supersampling, size): each recorded once over many frames;
-    new shadow maps make new passes (the old ones held the old maps), and the image stays."""
+def test_a_pass_is_recorded_once_per_setting_and_again_only_for_new_shadow_settings():
+    """A pass per (shading, model, supersampling, size): each recorded once over many frames.
+    Shadow maps built again with the same settings go to the passes without a recording (the
+    image stays); maps of another resolution make a new pass, whose image is an unfrozen
+    Renderer's."""
     scene = phong.parse_scene(scene_doc(
         camera=camera_at((0, 1.5, 4), target=(0, 0, 0), fov=40, size=32), materials=[glossy(0.5, 0.3, 20)],
         objects=[sphere(subdivisions=2), plane(center=(0, -1, 0), normal=(0, 1, 0), size=(6, 6))],
@@ -60,10 +63,18 @@ def test_a_pass_is_recorded_once_per_setting_and_again_after_new_shadow_maps():
                 assert np.array_equal(f.image, first[(k, size)])
     assert len(r._passes) == 4 and [p.recordings for p in r._passes.values()] == [1, 1, 1, 1]
     assert r.effects.shadows
-    r.drop_shadow_maps()
-    again = r.render("phong", "classic", supersample=2, width=20, height=20)
-    assert again.stats["shadow_maps"] == "built" and len(r._passes) == 1
-    assert np.array_equal(again.image, first[(2, 20)])
+    for _ in range(2):
+        r.drop_shadow_maps()
+        again = r.render("phong", "classic", supersample=2, width=20, height=20)
+        assert again.stats["shadow_maps"] == "built" and np.array_equal(again.image, first[(2, 20)])
+    assert [p.recordings for p in r._passes.values()] == [1, 1, 1, 1]
+    coarse = dataclasses.replace(r.shadow_settings, resolution=r.shadow_settings.resolution // 4)
+    r.shadow_settings = coarse
+    got = r.render("phong", "classic", width=16, height=16)
+    plain = phong.Renderer(scene, shadow_settings=coarse, freeze=False).render("phong", "classic", width=16, height=16)
+    assert got.stats["shadow_maps"] == "built" and np.array_equal(got.image, plain.image)
+    assert not np.array_equal(got.image, first[(1, 16)])      # the coarse maps show
+    assert [p.recordings for p in r._passes.values()] == [1, 1, 1, 1]   # the (1, 16) pass is a new one
 
 
 def test_buffers_frames_are_not_frozen_and_agree():
