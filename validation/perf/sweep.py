@@ -2,7 +2,7 @@
 
     phong-validate sweep SCENE... [-o OUTDIR] [--quick] [--runs N]
 
-For a scene, every setting of the grid below is rendered, timed (the median of ``runs`` warm
+For a scene, every setting of the grid below is rendered at the scene's own size, timed (the median of ``runs`` warm
 renders, each a frame that builds its shadow maps, so that the map size keeps its cost although a
 Renderer keeps its maps across frames; the first render's extra time, tracing and kernel
 compilation or kernel-cache loading, is reported apart as ``compile``) and scored against a
@@ -15,6 +15,9 @@ Mitsuba ladder renders that too):
   (scenes with an area light) x shadow-map size {256, 1024, 2048} (scenes with shadows);
 - Mitsuba: spp {1, 2, 4, ...} with the integrator the scene calls for (``mi.render`` of the scene,
   timed warm, no variance bookkeeping).
+
+Each point's time is also given as frames per second (``fps``: 1 / seconds), the rate a user of
+that setting gets at that size.
 
 Error is relative MSE (every point), mean CIEDE2000 (every point) and mean HDR-FLIP (the points on
 the Pareto front, and the ones the answers quote: FLIP costs ~0.3 s a point). The Pareto front is
@@ -292,15 +295,20 @@ def native_point(scene: Scene, st: Setting, runs: int, truth: dict) -> dict:
 
 
 def _native_entry(st: Setting, sec: float, comp: float, img, truth: dict) -> dict:
-    return {"label": st.label(), **dataclasses.asdict(st), "seconds": sec, "compile": comp,
+    return {"label": st.label(), **dataclasses.asdict(st), "seconds": sec, "fps": fps(sec), "compile": comp,
             **score(img, truth["mean"]), "machine": _here()}
+
+
+def fps(seconds: float) -> float | None:
+    """Frames per second of a frame of ``seconds`` (None for no time)."""
+    return 1.0 / seconds if seconds and seconds > 0 else None
 
 
 def mitsuba_point(scene: Scene, quick: bool, spp: int, runs: int, truth: dict) -> dict:
     """One point of the Mitsuba spp ladder (the scene at the finest tessellation), timed and scored."""
     sec, comp, img = time_mitsuba(fine_scene(scene, quick)[0], spp, max(3, runs // 2))
-    return {"label": f"mitsuba {spp} spp", "spp": spp, "seconds": sec, "compile": comp, **score(img, truth["mean"]),
-            "machine": _here()}
+    return {"label": f"mitsuba {spp} spp", "spp": spp, "seconds": sec, "fps": fps(sec), "compile": comp,
+            **score(img, truth["mean"]), "machine": _here()}
 
 
 def point_flip(scene: Scene, st: Setting, runs: int, truth: dict) -> float:
@@ -333,6 +341,7 @@ def result(scene: Scene, quick: bool, runs: int, truth: dict, native: list[dict]
     ans = answers(native, mitsuba)
     machines = sorted({p["machine"] for p in native + mitsuba})
     return {"format": FORMAT, "scene": scene.name, "quick": quick, "runs": runs,
+            "size": [scene.camera.width, scene.camera.height],   # every point's frame: the scene's own size
             "measured": time.strftime("%Y-%m-%d %H:%M:%S"), "cached": False,
             "reference": {"spp": truth["spp"], "integrator": truth["integrator"], "seconds": truth["seconds"],
                           "level": truth["level"]},

@@ -61,16 +61,20 @@ def _plot(res: dict, path: Path) -> dict[str, Path]:
 def table(res: dict) -> Table:
     """Every point of the sweep, native and Mitsuba, as one table."""
     def row(side, setting, p):
-        return {"side": side, "setting": setting, "time_ms": 1e3 * p["seconds"], "compile_ms": 1e3 * p["compile"],
+        return {"side": side, "setting": setting, "time_ms": 1e3 * p["seconds"],
+                "fps": 1.0 / p["seconds"] if p["seconds"] and p["seconds"] > 0 else None,
+                "compile_ms": 1e3 * p["compile"],
                 "rel_mse": p["rel_mse"], "ciede2000": p["ciede2000_mean"], "flip": p.get("flip_mean"),
                 "pareto": p.get("pareto") if side == "native" else None}
     rows = [row("native", p["label"], p) for p in sorted(res["native"], key=lambda p: p["seconds"])]
     rows += [row("mitsuba", f"{p['spp']} spp", p) for p in sorted(res["mitsuba"], key=lambda p: p["spp"])]
     cols = [Column("side", "Side", text=True), Column("setting", "Setting", text=True), Column("time_ms", "Time", "ms"),
-            Column("compile_ms", "First frame extra", "ms"), Column("rel_mse", "relMSE"),
+            Column("fps", "Frames per second", "1/s"), Column("compile_ms", "First frame extra", "ms"),
+            Column("rel_mse", "relMSE"),
             Column("ciede2000", "CIEDE2000"), Column("flip", "FLIP"), Column("pareto", "Pareto front")]
-    return Table(cols, rows, caption=f"{res['scene']}: every setting of the sweep, timed (median of {res['runs']} "
-                                     f"warm frames) and scored against a converged reference "
+    size = f" at {res['size'][0]} x {res['size'][1]}" if res.get("size") else ""
+    return Table(cols, rows, caption=f"{res['scene']}: every setting of the sweep{size}, timed (median of "
+                                     f"{res['runs']} warm frames) and scored against a converged reference "
                                      f"({res['reference']['spp']} spp).")
 
 

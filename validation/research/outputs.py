@@ -11,8 +11,8 @@
 Measures (validation.research.study.MEASURES): rel_mse, ciede2000, flip (against the truth),
 agreement (the share of pixels within Monte Carlo noise, for the rungs with a noise test), gap
 (each rung's own gap: relMSE against its base), time (a native warm frame, another renderer's
-call; ms). A rung whose value is 0 (the same image as its base: below 1e-12) is left out of a
-log-scale plot.
+call; ms), fps (frames per second at the scene's own size: 1 / that time). A rung whose value is
+0 (the same image as its base: below 1e-12) is left out of a log-scale plot.
 """
 from __future__ import annotations
 

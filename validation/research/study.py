@@ -204,6 +204,7 @@ MEASURES = (
     ("agreement", "within noise", "pixels within Monte Carlo noise (the agreement test)", "%", False),
     ("gap", "relMSE vs base", "each rung's own gap: relMSE against its base", "", True),
     ("time", "time", "render time (native: a warm frame; other renderers: their call)", "ms", True),
+    ("fps", "frames per second", "frames per second at the scene's own size (1 / the render time)", "1/s", True),
 )
 
 
@@ -240,5 +241,6 @@ def measures(results: list[dict], region: str | None = None) -> list[dict]:
                          "rel_mse": vt.get("rel_mse"), "ciede2000": vt.get("ciede2000_mean"),
                          "flip": vt.get("flip_mean"),
                          "agreement": nt.get("fraction_passed"), "verdict": nt.get("verdict"),
-                         "gap": vb.get("rel_mse"), "time": None if t is None else 1e3 * t})
+                         "gap": vb.get("rel_mse"), "time": None if t is None else 1e3 * t,
+                         "fps": 1.0 / t if t else None})
     return rows

@@ -1,6 +1,7 @@
 """The sweep: its grid, its Pareto front, its answers, and a real (quick) sweep end to end."""
 from __future__ import annotations
 
+import csv
 import json
 import math
 
@@ -57,6 +58,9 @@ def test_quick_sweep_end_to_end(tmp_path):
     assert len(res["native"]) == len(sweep.grid(sweep.phong.load_scene(f), quick=True)) == 12
     for p in res["native"] + res["mitsuba"]:
         assert p["seconds"] > 0 and math.isfinite(p["rel_mse"]) and p["rel_mse"] >= 0
+        assert p["fps"] == pytest.approx(1.0 / p["seconds"], rel=1e-12)
+    scene = sweep.phong.load_scene(f)
+    assert res["size"] == [scene.camera.width, scene.camera.height]
     assert res["pareto"] and all(res["native"][i]["pareto"] for i in res["pareto"])
     assert all("flip_mean" in res["native"][i] for i in res["pareto"])
     # the physics: on a glossy sphere flat shading is further from the truth than Phong shading
@@ -86,6 +90,9 @@ def test_page_writes_all_three_files(tmp_path):
            "machine": {"platform": "p", "cpus": 2}, "reference": {"spp": 64, "integrator": "direct"}}
     paths = sweep_page.write(res, tmp_path / "x")
     assert all(p.is_file() for p in paths.values())
+    rows = list(csv.DictReader(paths["csv"].open()))
+    fps = {r["setting"]: float(r["fps"]) for r in rows}
+    assert fps == pytest.approx({"phong k=1": 100.0, "1 spp": 50.0})
 
 
 def test_sweep_json_writes_nan_as_null(tmp_path):

@@ -104,7 +104,7 @@ def test_a_study_interrupted_after_its_first_variant_resumes_with_the_others(tmp
     assert len(wide) == 4 and float(wide[3]["6 native_flat"]) == value("6 native_flat", 3, 40)
 
     # every figure three times; paper style: one column, 3.5 in at 300 dpi
-    for m in ("rel_mse", "ciede2000", "flip", "agreement", "gap", "time"):
+    for m in ("rel_mse", "ciede2000", "flip", "agreement", "gap", "time", "fps"):
         assert all((out / f"{m}.{ext}").stat().st_size > 5000 for ext in ("png", "pdf", "svg")), m
         assert all((out / f"{m}.{ext}").stat().st_size > 100 for ext in ("csv", "tex")), m
         assert doc["files"]["figures"][m] == {"png": f"{m}.png", "pdf": f"{m}.pdf", "svg": f"{m}.svg"}
@@ -130,3 +130,21 @@ def test_a_bad_key_or_value_exits_2_before_anything_renders(vary, text, tmp_path
     assert len(err) == 1 and text in err[0], err
     assert "--vary" in err[0] or str(scene) in err[0]
     assert not out.exists()
+
+
+def test_measures_give_frames_per_second_beside_the_time():
+    """A native rung's warm frame of 4 ms is 250 frames per second; an external renderer's call
+    of 20 ms, 50; a rung with no time of its own (a Mitsuba render) has neither."""
+    from validation.research import study as study_module
+    result = {"index": 0, "values": {"k": "1"},
+              "renders": [{"id": "a", "side": "native", "seconds": 0.004},
+                          {"id": "m", "side": "mitsuba", "seconds": 9}],
+              "ladder": [{"step": "4", "id": "native_phong", "render": "a"},
+                         {"step": "2", "id": "mitsuba", "render": "m"}],
+              "external": [{"step": "external", "label": "llvmpipe", "render": None, "seconds": 0.02}]}
+    rows = {r["rung"]: r for r in study_module.measures([result])}
+    assert rows["4 native_phong"]["time"] == pytest.approx(4.0)
+    assert rows["4 native_phong"]["fps"] == pytest.approx(250.0)
+    assert rows["ext llvmpipe"]["fps"] == pytest.approx(50.0)
+    assert rows["2 mitsuba"]["time"] is None and rows["2 mitsuba"]["fps"] is None
+    assert "fps" in [m[0] for m in study_module.MEASURES]
