@@ -49,6 +49,8 @@ Beside the two renderers, in the same run:
   ratio; the scaling tables and the memory case at ``size`` (1024);
 - the fixed cost of a frame, per size and shading: both sides drawing the EMPTY frame (the quad
   behind the camera: nothing on screen), beside every case of that size;
+- frozen against traced: at every size, the EMPTY frame and the quad in each shading, a Renderer
+  with frozen pixel passes (phong.frozen, the default) and one with ``freeze=False``, alternated;
 - the target: every case at or below TARGET_RATIO (0.5) times llvmpipe, said case by case, with the
   time native is over it (native - 0.5 x llvmpipe) and that size's fixed cost where it is missed;
 - first frames of the suite's scenes (``suite_first_frames``): with Dr.Jit's kernel cache warm
@@ -114,6 +116,7 @@ class BenchSettings:
     suite: tuple | None = None        # scene files whose first frames are timed; None: every scene of SUITE
     memory_mesh: str | None = "icosphere-8"   # the memory case's mesh (None: skipped)
     bandwidth_mib: int = 512          # the numpy copy that measures the memory bandwidth
+    freeze_meshes: tuple = ("empty", "quad")   # frozen against traced pixel passes, at every size
 
 
 FULL = BenchSettings()
@@ -466,6 +469,26 @@ def with_fixed_cost(case: dict, fixed: list) -> dict:
     return case
 
 
+def freeze_ab(mesh: str, width: int, height: int, frames: int, warmup: int, backend: str = "llvm") -> list[dict]:
+    """Per shading: the median frame of a Renderer with frozen pixel passes (phong.frozen) and of
+    one that traces them every frame, the two alternated frame by frame (the order flipping)."""
+    scene = bench_scene(mesh, width, height)
+    on, off = phong.Renderer(scene, backend, freeze=True), phong.Renderer(scene, backend, freeze=False)
+    rows = []
+    for shading in SHADINGS:
+        times = {True: [], False: []}
+        for i in range(warmup + frames):
+            for r in (on, off) if i % 2 == 0 else (off, on):
+                t0 = time.perf_counter()
+                r.render(shading, "classic")
+                if i >= warmup:
+                    times[r.freeze].append(time.perf_counter() - t0)
+        frozen, traced = median(times[True]), median(times[False])
+        rows.append({"mesh": mesh, "width": width, "height": height, "shading": shading, "frames": frames,
+                     "frozen_s": frozen, "traced_s": traced, "saved_s": traced - frozen})
+    return rows
+
+
 def fit_exponent(x, y) -> float:
     """The slope of log y against log x (least squares)."""
     lx, ly = np.log(np.asarray(x, dtype=np.float64)), np.log(np.asarray(y, dtype=np.float64))
@@ -524,8 +547,12 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
         phong.backend.types_for(settings.backend)
         bandwidth = copy_bandwidth(settings.bandwidth_mib)
         bench = Bench(settings, gl, progress, bandwidth)
-        cases, fixed = [], []
+        cases, fixed, freeze = [], [], []
         for width, height in settings.sizes:
+            for mesh in settings.freeze_meshes:
+                if progress:
+                    progress(f"frozen and traced passes: {mesh}, {width} x {height}")
+                freeze += freeze_ab(mesh, width, height, settings.frames, settings.warmup, settings.backend)
             for shading in SHADINGS:
                 fixed.append(fixed_cost(bench.case(EMPTY, width, shading, memory=False, height=height)))
             for mesh in settings.meshes:
@@ -576,6 +603,7 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
         "ratios_size": size_name(*main),
         "ratios_by_size": by_size,
         "fixed_cost": fixed,
+        "freeze": freeze,
         "target": {"ratio": TARGET_RATIO, "met": all(c["meets_target"] for c in cases),
                    "worst": {"mesh": worst["mesh"], "shading": worst["shading"], "ratio": worst["ratio"],
                              "width": worst["width"], "height": worst["height"],
@@ -698,6 +726,14 @@ def _print_targets(res: dict, console):
     console.print(t)
     console.print(f"over target: native - {TARGET_RATIO} x llvmpipe, the time left to cut (negative: under the "
                   f"target); fixed: native's frame of the same size and shading with nothing on screen")
+    if res.get("freeze"):
+        z = Table(title="native, frozen pixel passes against traced ones (alternated frame by frame), ms",
+                  title_justify="left")
+        for col in ("size", "mesh", "shading", "frozen", "traced", "saved"):
+            z.add_column(col, justify="left" if col in ("mesh", "shading") else "right")
+        for r in res["freeze"]:
+            z.add_row(_size(r), r["mesh"], r["shading"], _ms(r["frozen_s"]), _ms(r["traced_s"]), _ms(r["saved_s"]))
+        console.print(z)
     if res.get("fixed_cost"):
         f = Table(title="the fixed cost of a frame: nothing on screen (the quad behind the camera), ms",
                   title_justify="left")

@@ -147,6 +147,13 @@ def test_quick_json_end_to_end(tmp_path, capsys):
     missed = {(m["mesh"], m["shading"]) for m in r["target"]["missed"]}
     assert missed == {(c["mesh"], c["shading"]) for c in r["cases"] if not c["meets_target"]}
     assert "the fixed cost of a frame" in captured.out
+    # frozen against traced pixel passes, alternated: both sides timed for each shading
+    pairs = {(m, s) for m in ("empty", "quad") for s in bench.SHADINGS}
+    assert {(z["mesh"], z["shading"]) for z in r["freeze"]} == pairs
+    for z in r["freeze"]:
+        assert _finite_positive(z["frozen_s"]) and _finite_positive(z["traced_s"])
+        assert z["saved_s"] == pytest.approx(z["traced_s"] - z["frozen_s"], rel=1e-12)
+    assert "frozen pixel passes against traced ones" in captured.out
     assert r["target"]["worst"]["ratio"] == max(c["ratio"] for c in r["cases"])
     # first frames of suite scenes: the knot builds its shadow maps, the lone sphere needs none
     ff = {x["scene"]: x for x in r["suite_first_frames"]["scenes"]}
