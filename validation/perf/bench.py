@@ -51,6 +51,9 @@ Beside the two renderers, in the same run:
   behind the camera: nothing on screen), beside every case of that size;
 - frozen against traced: at every size, the EMPTY frame and the quad in each shading, a Renderer
   with frozen pixel passes (phong.frozen, the default) and one with ``freeze=False``, alternated;
+- the user's path (``user_path``): the bench's icosphere from a shuffled PLY file, as a user loads
+  a mesh, against the primitive, alternated (``ply_over_bench``: 1 is the bench measuring what
+  users get);
 - the target: every case at or below TARGET_RATIO (0.5) times llvmpipe, said case by case, with the
   time native is over it (native - 0.5 x llvmpipe) and that size's fixed cost where it is missed;
 - first frames of the suite's scenes (``suite_first_frames``): with Dr.Jit's kernel cache warm
@@ -65,11 +68,13 @@ Without moderngl, EGL or llvmpipe the command says what to install and exits 2.
 """
 from __future__ import annotations
 
+import dataclasses
 import gc
 import os
 import platform
 import resource
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,6 +82,7 @@ from pathlib import Path
 import colour
 import drjit as dr
 import numpy as np
+import trimesh
 from rich.console import Console
 from rich.table import Table
 from scipy.optimize import least_squares
@@ -117,6 +123,7 @@ class BenchSettings:
     memory_mesh: str | None = "icosphere-8"   # the memory case's mesh (None: skipped)
     bandwidth_mib: int = 512          # the numpy copy that measures the memory bandwidth
     freeze_meshes: tuple = ("empty", "quad")   # frozen against traced pixel passes, at every size
+    user_mesh: str | None = "icosphere-7"      # the user's path: this icosphere from a shuffled PLY file
 
 
 FULL = BenchSettings()
@@ -125,6 +132,7 @@ QUICK = BenchSettings(size=96, sizes=((96, 96),), frames=3, warmup=1, pause=0.00
                  scaling_sizes=(32, 48, 64, 96, 128), scaling_fixed_mesh="icosphere-3",
                  scaling_meshes=("icosphere-0", "icosphere-1", "icosphere-2", "icosphere-3", "icosphere-4"),
                  quick=True, suite=("sphere-point.toml", "mesh-knot.toml"), memory_mesh="icosphere-4",
+                 user_mesh="icosphere-3",
                  bandwidth_mib=64)
 
 
@@ -489,6 +497,35 @@ def freeze_ab(mesh: str, width: int, height: int, frames: int, warmup: int, back
     return rows
 
 
+def user_path(mesh: str, size: int, frames: int, warmup: int, pause: float, backend: str = "llvm") -> dict:
+    """The user's path against the bench's: ``mesh`` (an icosphere) written to a PLY file with its
+    vertices and triangles shuffled (a file's order owes nothing to the image), loaded as a
+    ``shape = "mesh"`` object, against the bench's primitive, both ``phong.Renderer(scene).render(
+    "phong", "classic")`` at ``size``^2, alternated frame by frame after ``pause`` seconds of idle."""
+    p, f, _ = geometry.sphere(1.0, subdivisions_of(mesh))
+    rng = np.random.default_rng(1)
+    vp = rng.permutation(len(p))
+    faces = np.argsort(vp)[f[rng.permutation(len(f))]]
+    bench = bench_scene(mesh, size)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{mesh}.ply"
+        trimesh.Trimesh(p[vp], faces, process=False).export(path)
+        user = dataclasses.replace(bench, objects=(Object(shape="mesh", material="plastic", file=path),))
+        renderers = {"bench": phong.Renderer(bench, backend), "ply": phong.Renderer(user, backend)}
+    times = {k: [] for k in renderers}
+    for i in range(warmup + frames):
+        for k in ("bench", "ply") if i % 2 == 0 else ("ply", "bench"):
+            if pause:
+                time.sleep(pause)
+            t0 = time.perf_counter()
+            renderers[k].render("phong", "classic")
+            if i >= warmup:
+                times[k].append(time.perf_counter() - t0)
+    b, u = median(times["bench"]), median(times["ply"])
+    return {"mesh": mesh, "triangles": mesh_triangles(mesh), "size": size, "frames": frames,
+            "bench_s": b, "ply_s": u, "ply_over_bench": u / b}
+
+
 def fit_exponent(x, y) -> float:
     """The slope of log y against log x (least squares)."""
     lx, ly = np.log(np.asarray(x, dtype=np.float64)), np.log(np.asarray(y, dtype=np.float64))
@@ -569,6 +606,8 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
                        "triangles": dict(_scaling_entry([_point(c) for c in tri], "triangles"),
                                          fixed_size=settings.size)}
         bench.close()
+        user = (user_path(settings.user_mesh, settings.size, settings.frames, settings.warmup, settings.pause,
+                          settings.backend) if settings.user_mesh else None)
         suite = suite_first_frames(suite_files(settings.suite), settings.backend, progress)
         memory_big = (memory_case(settings.memory_mesh, settings.size, settings.backend)
                       if settings.memory_mesh else None)
@@ -604,6 +643,7 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
         "ratios_by_size": by_size,
         "fixed_cost": fixed,
         "freeze": freeze,
+        "user_path": user,
         "target": {"ratio": TARGET_RATIO, "met": all(c["meets_target"] for c in cases),
                    "worst": {"mesh": worst["mesh"], "shading": worst["shading"], "ratio": worst["ratio"],
                              "width": worst["width"], "height": worst["height"],
@@ -734,6 +774,11 @@ def _print_targets(res: dict, console):
         for r in res["freeze"]:
             z.add_row(_size(r), r["mesh"], r["shading"], _ms(r["frozen_s"]), _ms(r["traced_s"]), _ms(r["saved_s"]))
         console.print(z)
+    u = res.get("user_path")
+    if u:
+        console.print(f"the user's path: {u['triangles']:,} triangles from a shuffled PLY file against the bench's "
+                      f"icosphere, {u['size']}^2, Phong: {_ms(u['ply_s'])} ms against {_ms(u['bench_s'])} ms "
+                      f"(x {u['ply_over_bench']:.2f})")
     if res.get("fixed_cost"):
         f = Table(title="the fixed cost of a frame: nothing on screen (the quad behind the camera), ms",
                   title_justify="left")

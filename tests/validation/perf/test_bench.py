@@ -154,6 +154,11 @@ def test_quick_json_end_to_end(tmp_path, capsys):
         assert _finite_positive(z["frozen_s"]) and _finite_positive(z["traced_s"])
         assert z["saved_s"] == pytest.approx(z["traced_s"] - z["frozen_s"], rel=1e-12)
     assert "frozen pixel passes against traced ones" in captured.out
+    u = r["user_path"]
+    assert (u["mesh"], u["triangles"], u["size"]) == ("icosphere-3", 1280, 96)
+    assert _finite_positive(u["bench_s"]) and _finite_positive(u["ply_s"])
+    assert u["ply_over_bench"] == pytest.approx(u["ply_s"] / u["bench_s"], rel=1e-12)
+    assert "the user's path: 1,280 triangles from a shuffled PLY file" in captured.out
     assert r["target"]["worst"]["ratio"] == max(c["ratio"] for c in r["cases"])
     # first frames of suite scenes: the knot builds its shadow maps, the lone sphere needs none
     ff = {x["scene"]: x for x in r["suite_first_frames"]["scenes"]}
