@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import warnings
 
 import drjit as dr
 import numpy as np
@@ -117,6 +118,15 @@ class FrozenPass:
         gc.disable()
         try:
             return self._frozen(self._static_arrays, tuple(arrays(dynamic)), _shape(dynamic))
+        except RuntimeError as e:
+            if "frozen function" not in str(e):
+                raise
+            # an array the pass reads that is not among its inputs (held by an object that is
+            # not a dataclass, list, tuple or dict): trace this pass every frame instead
+            warnings.warn(f"phong.frozen: cannot freeze this pass, tracing it every frame ({e})", RuntimeWarning,
+                          stacklevel=2)
+            self.freeze = False
+            return self.fn(self._fixed.static, dynamic)
         finally:
             if collecting:
                 gc.enable()

@@ -114,3 +114,37 @@ def test_arrays_and_rebuild_keep_the_structure_and_the_plain_values():
     assert out[1] == 2.5 and out[0].name == "top" and out[0].items[1]["plain"] == 7
     assert [v for v in frozen.arrays(out)] == [c, a, b]
     assert tree[0].x is a       # the tree itself is not changed
+
+
+class Hidden:
+    """Holds an array where phong.frozen does not look (not a dataclass, list, tuple or dict)."""
+
+    def __init__(self, a):
+        self.a = a
+
+
+def test_a_pass_reading_an_array_it_was_not_given_falls_back_to_tracing():
+    Float, UInt32 = dr.llvm.Float, dr.llvm.UInt32
+    table = Float(10.0, 20.0, 30.0)
+    dr.eval(table)
+
+    def fn(static, dynamic):
+        return dr.gather(Float, static.a, UInt32(dynamic)) + dynamic
+
+    p = frozen.FrozenPass(fn, Hidden(table), freeze=True)
+    with pytest.warns(RuntimeWarning, match="cannot freeze this pass"):
+        out = p(Float(0.0, 2.0))
+    assert out.numpy().tolist() == [10.0, 32.0] and p.freeze is False
+    assert p(Float(1.0)).numpy().tolist() == [21.0]
+
+
+def test_a_pass_over_given_arrays_replays_with_new_values():
+    Float = dr.llvm.Float
+
+    def fn(static, dynamic):
+        return static["scale"] * dynamic[0] + dynamic[1]
+
+    p = frozen.FrozenPass(fn, {"scale": Float(2.0, 3.0)}, freeze=True)
+    assert p([Float(1.0, 1.0), Float(0.5, 0.5)]).numpy().tolist() == [2.5, 3.5]
+    assert p([Float(4.0, 5.0), Float(1.0, 2.0)]).numpy().tolist() == [9.0, 17.0]
+    assert p.recordings == 1
