@@ -327,14 +327,19 @@ class Renderer:
         return frame
 
 
-def _box(jit, color, k):
+def _box(jit, color, k: int):
+    """The box filter: the mean of each pixel's k x k samples (contiguous in the buffer)."""
     if k == 1:
         return color
     inv = 1.0 / (k * k)
     return jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
 
 
-def _pre_pass_of(jit, dev, method, model, kept):
+def _pre_pass_of(jit, dev, method: str, model: str, kept: dict):
+    """The Gouraud (per-vertex) or flat (per-triangle) pre-pass of ``method``, (terms, radiance
+    record), computed or kept (:func:`_pre_pass`); None for Phong shading (it has none)."""
+    if method not in ("flat", "gouraud", "phong"):
+        raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
     if method == "gouraud":
         return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
                          lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
@@ -351,13 +356,7 @@ def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool):
     def f(dev, frame):
         keys, wide, pre = frame
         surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wide, walked)
-        if method == "phong":
-            color = _radiance(shading.phong(jit, dev, surf, model))
-        elif method == "gouraud":
-            color = dr.minimum(shading.gouraud_radiance(jit, surf, pre[1]), FLOAT32_MAX)
-        else:
-            color = _as_rgb(jit, surf.at_triangle(jit.module.Array4f, pre[1]))
-        return dr.ravel(_box(jit, color, k))
+        return dr.ravel(_box(jit, _sample_radiance(jit, dev, surf, method, model, pre), k))
     return f
 
 
@@ -392,21 +391,23 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
     the same numbers; Gouraud: the vertices' sums interpolated, a third of the gathers, within a
     few float32 ulps of the sum of the interpolated terms)."""
     surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
+    pre = _pre_pass_of(jit, dev, method, model, kept)
     if method == "phong":
         terms = shading.phong(jit, dev, surf, model)
         return surf, terms, _radiance(terms)
     if method == "gouraud":
-        vertex_terms, record = _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
-                                         lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
-        radiance = dr.minimum(shading.gouraud_radiance(jit, surf, record), FLOAT32_MAX)
-        return surf, shading.gouraud(jit, surf, vertex_terms), radiance
-    if method == "flat":
-        triangle_terms, triangle_radiance = _pre_pass(jit, kept, (method, model),
-                                                      lambda: shading.flat_triangles(jit, dev, model),
-                                                      lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
-        return surf, shading.flat(jit, surf, triangle_terms), _as_rgb(jit, surf.at_triangle(jit.module.Array4f,
-                                                                                              triangle_radiance))
-    raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
+        return surf, shading.gouraud(jit, surf, pre[0]), _sample_radiance(jit, dev, surf, method, model, pre)
+    return surf, shading.flat(jit, surf, pre[0]), _sample_radiance(jit, dev, surf, method, model, pre)
+
+
+def _sample_radiance(jit, dev, surf, method: str, model: str, pre):
+    """The image's value at each sample of ``surf``: Phong's model per sample, or the Gouraud /
+    flat pre-pass's radiance (``pre``, :func:`_pre_pass_of`) interpolated or gathered."""
+    if method == "phong":
+        return _radiance(shading.phong(jit, dev, surf, model))
+    if method == "gouraud":
+        return dr.minimum(shading.gouraud_radiance(jit, surf, pre[1]), FLOAT32_MAX)
+    return _as_rgb(jit, surf.at_triangle(jit.module.Array4f, pre[1]))
 
 
 def _pre_pass(jit, kept: dict, key, terms_of, radiance_of):
