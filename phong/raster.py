@@ -62,6 +62,7 @@ class Visibility:
     walked: bool = True     # whether any triangle was walked as spans (else every key is a wide one's)
     depth: bool = True      # whether the keys carry depth (see rasterize's ids_first)
     overlapped: bool = False   # an ids-first walk found a sample covered twice and walked again
+    ids: object = None      # UInt32 triangle ids (EMPTY_ID: none) where the ids-first walk answered
 
     @property
     def samples(self) -> int:
@@ -377,15 +378,13 @@ def sample_grid(jit, view, k: int):
     return (pix % W) * k + sub % k, (pix // W) * k + sub // k
 
 
-def _id_walk(jit, view, s: Setup, k: int, n: int):
-    """Keys without depth (triangle ids, EMPTY elsewhere) from a walk that stores 4-byte ids, or
-    None where a sample was covered twice."""
-    found = fragment_pass(jit, view, s, dr.arange(jit.UInt32, n) | EMPTY_ID, k)
-    return None if found is None else dr.select(found == EMPTY_ID, EMPTY, jit.UInt64(found))
+def ids_to_keys(jit, ids):
+    """Keys without depth from 4-byte triangle ids: the id, EMPTY where there is none. Lazy."""
+    return dr.select(ids == EMPTY_ID, EMPTY, jit.UInt64(ids))
 
 
 def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=False,
-              max_wide: int = wide.MAX_WIDE, ids_first: bool = False) -> Visibility:
+              max_wide: int = wide.MAX_WIDE, ids_first: bool = False, merge_wide: bool = True) -> Visibility:
     """The visibility buffer of eye-relative ``positions`` (Array3f) and ``faces`` (3 x UInt32).
 
     Its keys are left unevaluated where wide triangles (wide.py) were tested per sample: they
@@ -394,7 +393,12 @@ def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=
     ``ids_first``: where no triangle is wide, walk first with 4-byte triangle ids (half the
     clearing, storing and counting of 8-byte keys); if no sample was covered twice, that is the
     depth test's answer and the keys carry no depth (``Visibility.depth`` False: the shading
-    needs none); otherwise walk again with keys (``Visibility.overlapped``)."""
+    needs none); otherwise walk again with keys (``Visibility.overlapped``); ``Visibility.ids``
+    then holds the ids themselves.
+
+    ``merge_wide`` False leaves the wide triangles out of the keys (``Visibility.wide`` still
+    lists them), and the keys None where nothing was walked: the caller's kernel tests them
+    (wide.nearest) and turns ids into keys, so that no 8-byte buffer is written in between."""
     timer = timer or _NullTimer()
     with timer("vertex"):
         vc = camera.to_view(jit, view, positions)
@@ -405,24 +409,25 @@ def rasterize(jit, view, k: int, positions, faces, cull=None, timer=None, count=
     n = view.width * view.height
     counts = dr.zeros(jit.UInt32, n) if count else None
     with timer("fragments"):
-        keys, overlapped = None, False
+        keys, overlapped, ids = None, False, None
         if s.spans and ids_first and not s.wide and counts is None:
-            keys = _id_walk(jit, view, s, k, n)
-            overlapped = keys is None
+            ids = fragment_pass(jit, view, s, dr.arange(jit.UInt32, n) | EMPTY_ID, k)
+            overlapped = ids is None
+            keys = None if ids is None else ids_to_keys(jit, ids)
         depth = keys is None
         if keys is None and s.spans:
             # a kernel fills the buffer on all cores (a memset of a fresh allocation runs on one)
             keys = fragment_pass(jit, view, s, jit.UInt64(dr.arange(jit.UInt32, n)) | EMPTY, k, counts)
-        elif keys is None:   # nothing to walk: no buffer, the constant "empty" everywhere
+        elif keys is None and merge_wide:   # nothing to walk: no buffer, the constant "empty" everywhere
             keys = dr.full(jit.UInt64, EMPTY, n)
-        if s.wide:
+        if s.wide and merge_wide:
             X, Y = sample_grid(jit, view, k)
             keys, counts = wide.nearest(jit, view, s.wide, X, Y, keys, counts)
         if counts is not None:
             dr.eval(counts)
     vis = Visibility(keys, view.width // k, view.height // k, k, s.fragments, int(dr.width(s.start)), clipped)
     vis.counts, vis.wide, vis.walked = counts, s.wide, s.spans > 0
-    vis.depth, vis.overlapped = depth, overlapped
+    vis.depth, vis.overlapped, vis.ids = depth, overlapped, ids
     return vis
 
 

@@ -198,19 +198,20 @@ class Renderer:
         self.max_wide = wide.MAX_WIDE  # wide triangles a frame tests per sample (0: all walked as spans)
         self._kept = {}              # (shading, model) -> the Gouraud / flat pre-pass (render._pre_pass)
         self.freeze = freeze if freeze is not None else FREEZE   # replay the pixel pass's kernels (phong.frozen)
-        self._passes = {}            # (shading, model, k, width, height, walked, freeze) -> frozen.FrozenPass
+        self._passes = {}            # (shading, model, k, width, height, walked, form, freeze) -> frozen.FrozenPass
         self._maps_built = 0         # shadow maps built so far; a pass made or refreshed after the n-th has n
 
-    def _pixel_pass(self, method: str, model: str, k: int, width, height, walked: bool) -> frozen.FrozenPass:
+    def _pixel_pass(self, method: str, model: str, k: int, width, height, walked: bool,
+                    form: str) -> frozen.FrozenPass:
         """The frame's pixel pass (shading, box filter, r, g, b triples) for these settings, frozen
         when ``self.freeze`` (phong.frozen); made once, given the arrays of new shadow maps, made
         again only where those maps' settings changed."""
-        key = (method, model, k, width, height, walked, self.freeze)
+        key = (method, model, k, width, height, walked, form, self.freeze)
         found = self._passes.get(key)
         if found is not None and found.maps != self._maps_built:
             found = found if found.refresh(self._device(model)) else None
         if found is None:
-            fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked)
+            fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked, form)
             found = self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
         found.maps = self._maps_built
         return found
@@ -297,7 +298,7 @@ class Renderer:
         overlap_key = (k, width, height)
         ids_first = self.ids_first and not buffers and not self._overlapped.get(overlap_key, False)
         vis = raster.rasterize(jit, view, k, dev.positions, dev.faces, self._cull_mask(view), timer,
-                               max_wide=self.max_wide, ids_first=ids_first)
+                               max_wide=self.max_wide, ids_first=ids_first, merge_wide=buffers)
         if ids_first or vis.overlapped:
             self._overlapped[overlap_key] = vis.overlapped
         with timer("shade"):
@@ -310,7 +311,8 @@ class Renderer:
                 dr.eval(rgb)
             else:
                 pre = _pre_pass_of(jit, dev, shading, model, self._kept)
-                rgb = self._pixel_pass(shading, model, k, width, height, vis.walked)((vis.keys, vis.wide, pre))
+                form, source = _visibility_source(vis)
+                rgb = self._pixel_pass(shading, model, k, width, height, vis.walked, form)((source, vis.wide, pre))
                 dr.eval(rgb)
         with timer("resolve"):
             image = np.asarray(rgb).reshape(H, W, 3)
@@ -349,13 +351,32 @@ def _pre_pass_of(jit, dev, method: str, model: str, kept: dict):
     return None
 
 
-def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool):
-    """fn(dev, (keys, wide, pre)): the r, g, b triples of a frame's pixels from its visibility
-    keys, wide triangles and the Gouraud / flat pre-pass (:func:`_pre_pass`; None for Phong):
-    the samples shaded by ``method`` and box-filtered, as :func:`_shade` computes them."""
+def _visibility_source(vis) -> tuple[str, object]:
+    """What a pixel pass builds its keys from (rasterized with ``merge_wide=False``): the 4-byte
+    ids of an ids-first walk ("ids"), the walked keys ("keys"), or nothing walked ("none")."""
+    if vis.ids is not None:
+        return "ids", vis.ids
+    return ("keys", vis.keys) if vis.walked else ("none", None)
+
+
+def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool, form: str):
+    """fn(dev, (source, wide, pre)): the r, g, b triples of a frame's pixels from its visibility
+    (``source`` of ``form``, :func:`_visibility_source`), its wide triangles and the Gouraud /
+    flat pre-pass (:func:`_pre_pass`; None for Phong): the samples' keys (the ids made keys, the
+    wide triangles tested in), shaded by ``method`` and box-filtered, as :func:`_shade` computes
+    them, all in the kernel that writes the image (no keys buffer in between)."""
     def f(dev, frame):
-        keys, wide, pre = frame
-        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wide, walked)
+        source, wides, pre = frame
+        if form == "ids":
+            keys = raster.ids_to_keys(jit, source)
+        elif form == "keys":
+            keys = source
+        else:
+            keys = dr.full(jit.UInt64, raster.EMPTY, view.width * view.height)
+        if wides:
+            X, Y = raster.sample_grid(jit, view, k)
+            keys, _ = wide.nearest(jit, view, wides, X, Y, keys)
+        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wides, walked)
         return dr.ravel(_box(jit, _sample_radiance(jit, dev, surf, method, model, pre), k))
     return f
 
