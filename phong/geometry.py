@@ -13,7 +13,9 @@ Primitives (local frame, then the object's ``center``, then its transform):
 - cylinder: ``radius``, ``height`` along +y, 8 * 2^s sections, capped, caps with their own vertices;
 - torus: ``major_radius`` R in the xz plane, ``minor_radius`` r, 8 * 2^s x 4 * 2^s sections;
 - mesh: any file trimesh reads, path relative to the scene file; its zero-area triangles are dropped
-  (:func:`drop_degenerate`); ``part`` takes only the faces of one material (phong.objmtl).
+  (:func:`drop_degenerate`); ``part`` takes only the faces of one material (phong.objmtl); its
+  triangles and vertices are put in a space-filling curve's order (:func:`spatial_order`: a file's
+  own order can cost a frame half its time in cache misses).
 
 A textured object also gets texture coordinates (``Mesh.uv``): a mesh file's own, the
 primitives' parametrizations of phong.uv, its vertices split at uv seams.
@@ -329,7 +331,11 @@ def object_mesh(obj: Object, scene_file=None, index: int = 0, uv: bool = False) 
             else smooth_normals(p, f)
     if corner_uv is not None:
         p, n, f, vertex_uv = uvmap.split_seams(p, n, f, corner_uv)
+        if obj.shape == "mesh":
+            p, n, f, vertex_uv = spatial_order(p, n, f, vertex_uv)
         return Mesh(p, n, f.astype(np.int32), closed, vertex_uv)
+    if obj.shape == "mesh":
+        p, n, f = spatial_order(p, n, f)
     return Mesh(p, n, f.astype(np.int32), closed)
 
 
@@ -344,6 +350,41 @@ def _given_mesh(obj: Object) -> Mesh:
         return Mesh(p, np.repeat(unit_face_normals(p, f), 3, axis=0), f.astype(np.int32), closed)
     n = normalize_rows(np.asarray(a.normals, dtype=np.float64), smooth_normals(p, f))
     return Mesh(p, n, f, closed)
+
+
+MORTON_BITS = 10   # per axis: a 1024^3 grid over the bounding box
+
+
+def _spread(q):
+    """The bits of ``q`` (uint64 < 2^10) two zeros apart, for a 3-d Morton code."""
+    q = q & 0x3FF
+    q = (q | (q << 16)) & 0x030000FF
+    q = (q | (q << 8)) & 0x0300F00F
+    q = (q | (q << 4)) & 0x030C30C3
+    return (q | (q << 2)) & 0x09249249
+
+
+def spatial_order(p, n, f, *per_vertex):
+    """The mesh with its triangles along a Z-order (Morton) curve of their centroids and its
+    vertices numbered by first use: neighbours in the image are neighbours in memory, so a
+    frame's gathers hit the cache whatever order the file had. The same positions and normals
+    (only their order changes; ``per_vertex`` arrays, texture coordinates, follow the vertices):
+    every triangle is the same bits. The sort is stable: triangles with one centroid (duplicates)
+    keep their order, and so their depth-test ties."""
+    if len(f) < 2:
+        return (p, n, f, *per_vertex)
+    c = p[f].mean(axis=1)
+    lo, hi = c.min(axis=0), c.max(axis=0)
+    scale = (2 ** MORTON_BITS - 1) / np.where(hi > lo, hi - lo, 1.0)
+    q = np.clip(((c - lo) * scale).astype(np.int64), 0, 2 ** MORTON_BITS - 1).astype(np.uint64)
+    code = _spread(q[:, 0]) | (_spread(q[:, 1]) << np.uint64(1)) | (_spread(q[:, 2]) << np.uint64(2))
+    f = f[np.argsort(code, kind="stable")]
+    used, first = np.unique(f.ravel(), return_index=True)
+    old = np.full(len(p), -1, dtype=np.int64)
+    order = used[np.argsort(first, kind="stable")]            # vertices by first use
+    old[order] = np.arange(len(order))
+    return (p[order], n[order], old[f].astype(f.dtype), *(x[order] for x in per_vertex))
+
 
 
 def _watertight(p, f) -> bool:

@@ -25,17 +25,19 @@ triangles (wide.py) the frame tested per sample instead of walking them.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass, field
 
 import drjit as dr
 import numpy as np
 
-from . import backend, camera, effects, geometry, lights, raster, shading, shadows, textures, wide
+from . import backend, camera, effects, frozen, geometry, lights, raster, shading, shadows, textures, wide
 from .materials import FittedTable, material_params
 from .scene import MODEL_LOBE, PHONG_PARAMETERS, AreaLight, Scene, SphereLight, SpotLight
 
 FLOAT32_MAX = 3.4028234e38
+FREEZE = os.environ.get("PHONG_FREEZE", "1") != "0"   # Renderer's default: frozen pixel passes (phong.frozen)
 
 
 class Timer:
@@ -192,7 +194,8 @@ class Renderer:
     lobe: a model of another lobe uploads its own coefficients on first use."""
 
     def __init__(self, scene: Scene, backend_name: str = "llvm", area_samples: int | None = None,
-                 shadow_settings=None, phong_parameters: str | None = None, fitted: FittedTable | None = None):
+                 shadow_settings=None, phong_parameters: str | None = None, fitted: FittedTable | None = None,
+                 freeze: bool | None = None):
         self.scene = scene
         self.shadow_settings = shadow_settings or scene.shadows
         self.phong_parameters = phong_parameters or scene.render.phong_parameters
@@ -216,6 +219,24 @@ class Renderer:
         self._shadow_maps = None     # (shadow settings they were built with, [ShadowMap per light])
         self.max_wide = wide.MAX_WIDE  # wide triangles a frame tests per sample (0: all walked as spans)
         self._kept = {}              # (shading, model) -> the Gouraud / flat pre-pass (render._pre_pass)
+        self.freeze = freeze if freeze is not None else FREEZE   # replay the pixel pass's kernels (phong.frozen)
+        self._passes = {}            # (shading, model, k, width, height, walked, form, freeze) -> frozen.FrozenPass
+        self._maps_built = 0         # shadow maps built so far; a pass made or refreshed after the n-th has n
+
+    def _pixel_pass(self, method: str, model: str, k: int, width, height, walked: bool,
+                    form: str) -> frozen.FrozenPass:
+        """The frame's pixel pass (shading, box filter, r, g, b triples) for these settings, frozen
+        when ``self.freeze`` (phong.frozen); made once, given the arrays of new shadow maps, made
+        again only where those maps' settings changed."""
+        key = (method, model, k, width, height, walked, form, self.freeze)
+        found = self._passes.get(key)
+        if found is not None and found.maps != self._maps_built:
+            found = found if found.refresh(self._device(model)) else None
+        if found is None:
+            fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked, form)
+            found = self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
+        found.maps = self._maps_built
+        return found
 
     def drop_shadow_maps(self):
         """Forget the kept shadow maps: the next frame builds them again (to time a first frame)."""
@@ -236,6 +257,7 @@ class Renderer:
                 self._shadow_maps = (self.shadow_settings, shadows.build_all(self.jit, dev, self.shadow_settings))
             state = "built"
             self._kept.clear()     # the pre-passes saw the old maps
+            self._maps_built += 1  # and the pixel passes hold them: refreshed on their next frame
         for light, sm in zip(dev.lights, self._shadow_maps[1], strict=True):
             light.shadow = sm
         return state
@@ -298,21 +320,22 @@ class Renderer:
         overlap_key = (k, width, height)
         ids_first = self.ids_first and not buffers and not self._overlapped.get(overlap_key, False)
         vis = raster.rasterize(jit, view, k, dev.positions, dev.faces, self._cull_mask(view), timer,
-                               max_wide=self.max_wide, ids_first=ids_first)
+                               max_wide=self.max_wide, ids_first=ids_first, merge_wide=buffers)
         if ids_first or vis.overlapped:
             self._overlapped[overlap_key] = vis.overlapped
         with timer("shade"):
             pre_pass = "none" if shading == "phong" else "kept" if (shading, model) in self._kept else "computed"
-            surf, terms, color = _shade(jit, dev, view, vis, k, shading, model, self._kept)
-            if k > 1:
-                inv = 1.0 / (k * k)
-                color = jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
             if buffers:
+                surf, terms, color = _shade(jit, dev, view, vis, k, shading, model, self._kept)
+                color = _box(jit, color, k)
                 dr.eval(color, terms, surf.obj, surf.tri, surf.n, surf.valid)
-            # r, g, b triples: numpy sees an (H, W, 3) image without a copy; left unevaluated until
-            # here, the colour is computed by the kernel that writes the triples
-            rgb = dr.ravel(color)
-            dr.eval(rgb)
+                rgb = dr.ravel(color)
+                dr.eval(rgb)
+            else:
+                pre = _pre_pass_of(jit, dev, shading, model, self._kept)
+                form, source = _visibility_source(vis)
+                rgb = self._pixel_pass(shading, model, k, width, height, vis.walked, form)((source, vis.wide, pre))
+                dr.eval(rgb)
         with timer("resolve"):
             image = np.asarray(rgb).reshape(H, W, 3)
         total = time.perf_counter() - t_start
@@ -326,6 +349,58 @@ class Renderer:
         if buffers:
             frame.buffers = _buffers(jit, terms, surf, vis, H, W, k)
         return frame
+
+
+def _box(jit, color, k: int):
+    """The box filter: the mean of each pixel's k x k samples (contiguous in the buffer)."""
+    if k == 1:
+        return color
+    inv = 1.0 / (k * k)
+    return jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
+
+
+def _pre_pass_of(jit, dev, method: str, model: str, kept: dict):
+    """The Gouraud (per-vertex) or flat (per-triangle) pre-pass of ``method``, (terms, radiance
+    record), computed or kept (:func:`_pre_pass`); None for Phong shading (it has none)."""
+    if method not in ("flat", "gouraud", "phong"):
+        raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
+    if method == "gouraud":
+        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
+                         lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
+    if method == "flat":
+        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model),
+                         lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
+    return None
+
+
+def _visibility_source(vis) -> tuple[str, object]:
+    """What a pixel pass builds its keys from (rasterized with ``merge_wide=False``): the 4-byte
+    ids of an ids-first walk ("ids"), the walked keys ("keys"), or nothing walked ("none")."""
+    if vis.ids is not None:
+        return "ids", vis.ids
+    return ("keys", vis.keys) if vis.walked else ("none", None)
+
+
+def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool, form: str):
+    """fn(dev, (source, wide, pre)): the r, g, b triples of a frame's pixels from its visibility
+    (``source`` of ``form``, :func:`_visibility_source`), its wide triangles and the Gouraud /
+    flat pre-pass (:func:`_pre_pass`; None for Phong): the samples' keys (the ids made keys, the
+    wide triangles tested in), shaded by ``method`` and box-filtered, as :func:`_shade` computes
+    them, all in the kernel that writes the image (no keys buffer in between)."""
+    def f(dev, frame):
+        source, wides, pre = frame
+        if form == "ids":
+            keys = raster.ids_to_keys(jit, source)
+        elif form == "keys":
+            keys = source
+        else:
+            keys = dr.full(jit.UInt64, raster.EMPTY, view.width * view.height)
+        if wides:
+            X, Y = raster.sample_grid(jit, view, k)
+            keys, _ = wide.nearest(jit, view, wides, X, Y, keys)
+        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wides, walked)
+        return dr.ravel(_box(jit, _sample_radiance(jit, dev, surf, method, model, pre), k))
+    return f
 
 
 def _depth_test(vis) -> str:
@@ -359,6 +434,7 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
     the same numbers; Gouraud: the vertices' sums interpolated, a third of the gathers, within a
     few float32 ulps of the sum of the interpolated terms)."""
     surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
+    pre = _pre_pass_of(jit, dev, method, model, kept)
     if method == "phong":
         terms = shading.textured(jit, dev, surf, shading.phong(jit, dev, surf, model))
         return surf, terms, _radiance(terms)
@@ -377,17 +453,18 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
         terms = shading.textured(jit, dev, surf, terms)
         return surf, terms, _radiance(terms)
     if method == "gouraud":
-        vertex_terms, record = _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
-                                         lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
-        radiance = dr.minimum(shading.gouraud_radiance(jit, surf, record), FLOAT32_MAX)
-        return surf, shading.gouraud(jit, surf, vertex_terms), radiance
-    if method == "flat":
-        triangle_terms, triangle_radiance = _pre_pass(jit, kept, (method, model),
-                                                      lambda: shading.flat_triangles(jit, dev, model),
-                                                      lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
-        return surf, shading.flat(jit, surf, triangle_terms), _as_rgb(jit, surf.at_triangle(jit.module.Array4f,
-                                                                                              triangle_radiance))
-    raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
+        return surf, shading.gouraud(jit, surf, pre[0]), _sample_radiance(jit, dev, surf, method, model, pre)
+    return surf, shading.flat(jit, surf, pre[0]), _sample_radiance(jit, dev, surf, method, model, pre)
+
+
+def _sample_radiance(jit, dev, surf, method: str, model: str, pre):
+    """The image's value at each sample of ``surf``: Phong's model per sample, or the Gouraud /
+    flat pre-pass's radiance (``pre``, :func:`_pre_pass_of`) interpolated or gathered."""
+    if method == "phong":
+        return _radiance(shading.phong(jit, dev, surf, model))
+    if method == "gouraud":
+        return dr.minimum(shading.gouraud_radiance(jit, surf, pre[1]), FLOAT32_MAX)
+    return _as_rgb(jit, surf.at_triangle(jit.module.Array4f, pre[1]))
 
 
 def _pre_pass(jit, kept: dict, key, terms_of, radiance_of):
