@@ -234,7 +234,10 @@ class Renderer:
             found = found if found.refresh(self._device(model)) else None
         if found is None:
             fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked, form)
-            found = self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
+            # a textured scene's pass is traced: Dr.Jit cannot record a texture lookup's kernels
+            # (RecordThreadState: "this function cannot be recorded"), so it is never frozen
+            dev = self._device(model)
+            found = self._passes[key] = frozen.FrozenPass(fn, dev, self.freeze and not dev.textures)
         found.maps = self._maps_built
         return found
 
@@ -435,31 +438,33 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
     few float32 ulps of the sum of the interpolated terms)."""
     surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
     pre = _pre_pass_of(jit, dev, method, model, kept)
-    if method == "phong":
-        terms = shading.textured(jit, dev, surf, shading.phong(jit, dev, surf, model))
-        return surf, terms, _radiance(terms)
-    if dev.textures:
-        # the pre-pass's lighting, modulated per sample by the texels (shading.textured)
-        if method == "gouraud":
-            vertex_terms, _ = _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
-                                        lambda terms: None)
-            terms = shading.gouraud(jit, surf, vertex_terms)
-        elif method == "flat":
-            triangle_terms, _ = _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model),
-                                          lambda terms: None)
-            terms = shading.flat(jit, surf, triangle_terms)
-        else:
-            raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
-        terms = shading.textured(jit, dev, surf, terms)
+    if method == "phong" or dev.textures:
+        terms = _textured_terms(jit, dev, surf, method, model, pre)
         return surf, terms, _radiance(terms)
     if method == "gouraud":
         return surf, shading.gouraud(jit, surf, pre[0]), _sample_radiance(jit, dev, surf, method, model, pre)
     return surf, shading.flat(jit, surf, pre[0]), _sample_radiance(jit, dev, surf, method, model, pre)
 
 
+def _textured_terms(jit, dev, surf, method: str, model: str, pre) -> shading.Terms:
+    """The terms at each sample of ``surf`` with every textured coefficient's texel applied
+    (shading.textured; the terms as they are where nothing is textured): Phong's model per sample,
+    or the Gouraud / flat pre-pass's terms (``pre``) interpolated or gathered, then modulated."""
+    if method == "phong":
+        terms = shading.phong(jit, dev, surf, model)
+    elif method == "gouraud":
+        terms = shading.gouraud(jit, surf, pre[0])
+    else:
+        terms = shading.flat(jit, surf, pre[0])
+    return shading.textured(jit, dev, surf, terms)
+
+
 def _sample_radiance(jit, dev, surf, method: str, model: str, pre):
     """The image's value at each sample of ``surf``: Phong's model per sample, or the Gouraud /
-    flat pre-pass's radiance (``pre``, :func:`_pre_pass_of`) interpolated or gathered."""
+    flat pre-pass's radiance (``pre``, :func:`_pre_pass_of`) interpolated or gathered; where a
+    texture is, the textured terms' sum (:func:`_textured_terms`)."""
+    if dev.textures:
+        return _radiance(_textured_terms(jit, dev, surf, method, model, pre))
     if method == "phong":
         return _radiance(shading.phong(jit, dev, surf, model))
     if method == "gouraud":
