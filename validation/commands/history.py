@@ -14,7 +14,10 @@ LocalCluster or on the scheduler's workers, and this process records each as it 
 gets it through its environment, never on its command line.
 
 RUN OPTIONS are what ``phong-validate run`` takes, scenes included (relative paths are the commit's
-own files: each run starts in its worktree), except -o / --history / --commit / --branch.
+own files: each run starts in its worktree), except -o / --history / --commit / --branch: Mitsuba
+XML scenes too, with ``-D KEY=VALUE`` (repeatable) and ``--skip-unsupported`` as ``run`` takes them
+(a malformed ``-D`` exits 2 before any commit is checked out; a commit whose code cannot read XML
+fails, a gap, as any run that fails).
 
 Exit status: 0 every commit recorded or skipped; 1 some commit failed (recorded as a gap); 2 bad
 input (an unknown range, a reserved run option, an unusable database); 130 interrupted.
@@ -64,6 +67,26 @@ def _split(args) -> tuple[argparse.Namespace, list[str]]:
     return args, rest
 
 
+def _check_defines(run_options: list[str]) -> None:
+    """CliError (exit 2) for a malformed ``-D KEY=VALUE`` among the run options, before any commit
+    is checked out (the scenes themselves are each commit's own files, read there)."""
+    from phong.inputs import parse_define
+    from validation.errors import CliError
+    for i, o in enumerate(run_options):
+        if o in ("-D", "--define"):
+            text = run_options[i + 1] if i + 1 < len(run_options) else ""
+        elif o.startswith("--define="):
+            text = o.split("=", 1)[1]
+        elif o.startswith("-D"):
+            text = o[2:]
+        else:
+            continue
+        try:
+            parse_define(text)
+        except ValueError as e:
+            raise CliError(f"history: -D: {e}") from None
+
+
 def command(args) -> int:
     from validation.builds.build import remove_leftovers
     from validation.builds.git import is_work_tree
@@ -83,6 +106,7 @@ def command(args) -> int:
     if bad:
         raise CliError(f"history: {bad[0]} is set by the backfill itself (each commit's report is temporary; "
                        f"--commit and --branch name the commit)")
+    _check_defines(run_options)
     repo = Path(args.repo or ".").absolute()
     if not is_work_tree(repo):
         raise CliError(f"--repo {repo}: not a git work tree")

@@ -89,6 +89,9 @@ def command_line(args) -> list[str]:
     masked (validation.masking)."""
     from validation.masking import masked
     out = ["phong-validate", "run", *map(str, args.scenes), "-o", str(args.output)]
+    for k, v in defines(args).items():
+        out += ["-D", f"{k}={v}"]
+    out += ["--skip-unsupported"] if getattr(args, "skip_unsupported", False) else []
     for opt in ("spp", "supersample", "must_pass", "seed", "backend", "timing_runs", "figure_style"):
         out += [f"--{opt.replace('_', '-')}", str(getattr(args, opt))] if getattr(args, opt) is not None else []
     for opt in ("image", "renderer"):

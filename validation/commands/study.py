@@ -1,6 +1,9 @@
 """``phong-validate study SCENE --vary KEY=START:STOP:N [--vary KEY=V1,V2,...] [--log] -o DIR``: one
 scene's divergence ladder across a grid of its parameters (validation.research).
 
+A Mitsuba 3 XML scene varies its ``<default>`` parameters (``-D`` sets the others;
+validation.research.variation): ``study scene.xml --vary r=0.2:0.8:4 -D spp=32``.
+
 Every variant is made and checked by the loader first (a bad key or value: exit status 2 and one
 line naming the file and the key, before anything renders); then the variants that DIR does not
 hold yet render on the ladder, a progress bar over them, each kept in DIR/variants/ as soon as it
@@ -18,7 +21,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from validation.commands.args import add_cluster, add_figure_style, non_negative_int, positive_int, supersample
+from validation.commands.args import (
+    add_cluster,
+    add_figure_style,
+    add_scene_inputs,
+    defines,
+    non_negative_int,
+    positive_int,
+    supersample,
+)
 
 
 def study_spp(text: str) -> int:
@@ -35,10 +46,12 @@ def study_spp(text: str) -> int:
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("scene", metavar="SCENE", help="the scene .toml file")
+    parser.add_argument("scene", metavar="SCENE", help="the scene .toml or Mitsuba .xml file")
     parser.add_argument("--vary", action="append", required=True, metavar="KEY=START:STOP:N|KEY=V1,V2,...",
                         help="a scene key path (material[0].exponent, light[0].size, object[0].subdivisions, "
-                             "camera.fov, ...) and its values; repeat for a grid")
+                             "camera.fov, ...), or a Mitsuba XML scene's <default> name (its -D keys), and its "
+                             "values; repeat for a grid")
+    add_scene_inputs(parser)
     parser.add_argument("--log", action="store_true",
                         help="START:STOP:N ranges are geometric (and plotted on a log axis)")
     parser.add_argument("-o", "--output", required=True, metavar="DIR",
@@ -68,6 +81,9 @@ def command_line(args) -> list[str]:
     for v in args.vary:
         out += ["--vary", v]
     out += ["--log"] if args.log else []
+    for k, v in defines(args).items():
+        out += ["-D", f"{k}={v}"]
+    out += ["--skip-unsupported"] if args.skip_unsupported else []
     out += ["-o", str(args.output)]
     for opt in ("spp", "supersample", "seed", "backend", "timing_runs", "figure_style"):
         v = getattr(args, opt)
@@ -105,7 +121,7 @@ def _command(args) -> int:
     check_writable(out, folder=True)
     axes = [variation.parse_vary(t, args.log) for t in args.vary]
     keys = [a.key for a in axes]
-    variants = variation.variants(args.scene, axes)
+    variants = variation.variants(args.scene, axes, defines(args), args.skip_unsupported)
     own_spp = args.spp == 0 or "reference.spp" in keys
     for v in variants:
         check_scene(v.scene, args.scene, None if own_spp else (args.spp or 2))

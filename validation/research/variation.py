@@ -17,6 +17,12 @@ Several ``--vary`` make a grid (every combination, the first key varying slowest
 variant is the scene file's TOML document with its values set, parsed again by the loader
 (phong.parse_scene), so a bad key or value gets the loader's one-line SceneError naming the file
 and the key, before anything renders.
+
+A Mitsuba 3 XML scene (``.xml``) varies its ``<default>`` parameters, the ones ``-D KEY=VALUE``
+sets: ``--vary r=0.2:0.8:4`` loads the file with ``-D r=0.2`` and so on (Mitsuba's own parser:
+validation.mitsuba.xml_scene), the ``-D`` defines given for the rest. A KEY that is no
+``<default>`` of the file (or of a file it includes) is refused with one line naming those it has:
+the translation of the file's plugins is not a document whose keys could be set.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ import itertools
 import math
 import re
 import tomllib
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,8 +40,12 @@ import numpy as np
 import phong
 from phong.scene import Scene, SceneError
 from validation.errors import CliError
+from validation.mitsuba import xml_scene
+from validation.store import file_digest
+from validation.suite import SCENE_SUFFIXES, load_scene_file
 
-__all__ = ["Axis", "Variant", "parse_vary", "apply", "variants", "read_document", "describe"]
+__all__ = ["Axis", "Variant", "parse_vary", "apply", "variants", "read_document", "describe", "xml_variants",
+           "xml_defaults"]
 
 _SEGMENT = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?")
 _NUMBER = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
@@ -219,10 +230,8 @@ def read_document(path) -> dict:
     return tomllib.loads(path.read_bytes().decode("utf-8"))
 
 
-def variants(path, axes: list[Axis]) -> list[Variant]:
-    """Every variant of the grid, each parsed by the loader (SceneError: the file and the key)."""
-    path = Path(path)
-    base = read_document(path)
+def _grid(axes: list[Axis]) -> list[str]:
+    """The axes' keys, each once, and a grid of at most MAX_VARIANTS (CliError otherwise)."""
     keys = [a.key for a in axes]
     if len(set(keys)) != len(keys):
         dup = next(k for k in keys if keys.count(k) > 1)
@@ -230,6 +239,19 @@ def variants(path, axes: list[Axis]) -> list[Variant]:
     total = math.prod(len(a.values) for a in axes)
     if total > MAX_VARIANTS:
         raise CliError(f"--vary: {total} variants; at most {MAX_VARIANTS}")
+    return keys
+
+
+def variants(path, axes: list[Axis], defines: dict | None = None, skip_unsupported: bool = False) -> list[Variant]:
+    """Every variant of the grid, each parsed by the loader (SceneError: the file and the key); a
+    Mitsuba XML file's by :func:`xml_variants`. A TOML scene refuses ``defines`` (phong.inputs)."""
+    path = Path(path)
+    if path.suffix.lower() in SCENE_SUFFIXES:
+        return xml_variants(path, axes, defines or {}, skip_unsupported)
+    if defines:
+        load_scene_file(path, defines)       # the loader's one line: a TOML scene takes no defines
+    base = read_document(path)
+    keys = _grid(axes)
     out = []
     for i, combo in enumerate(itertools.product(*(a.values for a in axes))):
         values = dict(zip(keys, combo, strict=True))
@@ -240,5 +262,56 @@ def variants(path, axes: list[Axis]) -> list[Variant]:
             scene = phong.parse_scene(doc, path)
         except SceneError as e:
             raise SceneError(path, e.key, f"{e.detail} (variant {describe(values)})") from None
+        out.append(Variant(i, values, doc, scene))
+    return out
+
+
+# --------------------------------------------------------------------------- a Mitsuba XML scene
+
+def _define(value) -> str:
+    """A --vary value as Mitsuba's ``-D`` text: true / false, a list as "a, b, c"."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list):
+        return ", ".join(_define(v) for v in value)
+    return str(value)
+
+
+def xml_defaults(files) -> list[str]:
+    """The ``<default name=...>`` of the files Mitsuba read for a scene (the file and its includes),
+    each once: the keys an XML scene's study can vary. Names only: Mitsuba resolved their use."""
+    names = []
+    for f in files:
+        for _, element in ET.iterparse(str(f)):
+            if element.tag == "default" and element.get("name"):
+                names.append(element.get("name"))
+    return list(dict.fromkeys(names))
+
+
+def xml_variants(path: Path, axes: list[Axis], defines: dict, skip_unsupported: bool) -> list[Variant]:
+    """Every variant of a Mitsuba XML scene's grid (module docstring): the file loaded with the
+    ``-D`` defines and each variant's values. ``Variant.document``: the format, the defines and the
+    SHA-256 of every file Mitsuba read (what a kept variant is keyed by)."""
+    state, _ = xml_scene.parse(path, defines)          # the file's own errors first, with the -D given
+    files = [Path(str(f)) for f in state.files]
+    names = xml_defaults(files)
+    keys = _grid(axes)
+    for key in keys:
+        if key not in names:
+            have = ", ".join(names) if names else "none"
+            raise CliError(f"--vary {key}: {path} is a Mitsuba XML scene; a study varies its <default> parameters "
+                           f"(the -D keys), and {key!r} is not one of them (it has: {have})")
+        if key in defines:
+            raise CliError(f"--vary {key}: also given as -D {key}=...; give it once")
+    digests = {str(f): file_digest(f) for f in files}
+    out = []
+    for i, combo in enumerate(itertools.product(*(a.values for a in axes))):
+        values = dict(zip(keys, combo, strict=True))
+        these = {**defines, **{k: _define(v) for k, v in values.items()}}
+        try:
+            scene = xml_scene.load_xml(path, these, skip_unsupported)
+        except SceneError as e:
+            raise SceneError(path, e.key, f"{e.detail} (variant {describe(values)})") from None
+        doc = {"format": "mitsuba-xml", "defines": dict(sorted(these.items())), "files": digests}
         out.append(Variant(i, values, doc, scene))
     return out
