@@ -1,4 +1,5 @@
-"""The pinhole camera: look-at and projection, pixel for pixel as Mitsuba's ``perspective`` sensor.
+"""The camera: look-at and projection, pixel for pixel as Mitsuba's ``perspective`` sensor (a
+pinhole) and ``orthographic`` sensor (parallel rays along d, from the image plane through the eye).
 
 Frame (Mitsuba's ``look_at``): forward d = normalize(target - eye), left = normalize(up x d),
 up' = d x left; the image's +x runs along -left ("right"), row 0 is at the top. The shadow maps'
@@ -11,7 +12,8 @@ origin, lands at continuous pixel coordinates
     X = W/2 (1 + x / h_x),             Y = H/2 (1 - y / h_y)               (orthographic)
 
 with tan_y = tan(fov / 2) for ``fov`` the vertical field of view (Mitsuba's ``fov_axis = "y"``),
-tan_x = tan_y W / H, and h_x, h_y the half extents (metres) of an orthographic view. The depth
+tan_x = tan_y W / H, and h_x, h_y the half extents (metres) of an orthographic view (a camera's:
+h_y = camera.half_height, h_x = h_y W / H). The depth
 attribute that is affine in screen space, and so interpolates linearly across a triangle, is
 1 / z in perspective and z in an orthographic view. Pixel (i, j) covers [i, i+1) x [j, j+1)
 and its centre is (i + 0.5, j + 0.5). The near plane sits at ``NEAR_FRACTION`` of the
@@ -86,10 +88,10 @@ def view(cam: Camera, supersample: int = 1, width: int | None = None, height: in
     w = (width or cam.width) * supersample
     h = (height or cam.height) * supersample
     right, up, fwd = frame(cam)
-    tan_y = math.tan(math.radians(cam.fov) / 2)
+    tan_y = float(cam.half_height) if cam.ortho else math.tan(math.radians(cam.fov) / 2)
     dist = float(np.linalg.norm(np.subtract(cam.target, cam.eye)))
     return View(np.asarray(cam.eye, dtype=np.float64), right, up, fwd, tan_y, tan_y * w / h, w, h,
-                NEAR_FRACTION * dist)
+                NEAR_FRACTION * dist, ortho=cam.ortho)
 
 
 def near_clip(cam: Camera) -> float:
@@ -137,9 +139,25 @@ def project_points(view: View, points: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return np.stack([X, Y], -1), z
 
 
-def ray_direction(v: View, X, Y):
-    """Unit world direction through continuous pixel coordinates (X, Y) (numpy)."""
+def _offsets(v: View, X, Y):
+    """(u right, w up) at continuous pixel coordinates (X, Y): tangents, or metres (orthographic)."""
     u = (2 * np.asarray(X) / v.width - 1) * v.tan_x
     w = (1 - 2 * np.asarray(Y) / v.height) * v.tan_y
-    d = v.forward + np.multiply.outer(u, v.right) + np.multiply.outer(w, v.up)
+    return np.multiply.outer(u, v.right), np.multiply.outer(w, v.up)
+
+
+def ray_direction(v: View, X, Y):
+    """Unit world direction through continuous pixel coordinates (X, Y) (numpy): forward for
+    every pixel of an orthographic view."""
+    ur, wu = _offsets(v, X, Y)
+    if v.ortho:
+        return np.broadcast_to(v.forward, ur.shape).copy()
+    d = v.forward + ur + wu
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def ray_origin(v: View, X, Y):
+    """World origin of the ray through continuous pixel coordinates (X, Y) (numpy): the eye, or
+    in an orthographic view the point of the image plane through the eye."""
+    ur, wu = _offsets(v, X, Y)
+    return v.eye + (ur + wu if v.ortho else 0.0 * ur)

@@ -336,18 +336,20 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
     terms); flat and Gouraud shading compute it once per triangle or vertex and gather it (flat:
     the same numbers; Gouraud: the vertices' sums interpolated, a third of the gathers, within a
     few float32 ulps of the sum of the interpolated terms)."""
-    surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
+    surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked,
+                           shading.sample_origins(jit, view, k))
     if method == "phong":
         terms = shading.phong(jit, dev, surf, model)
         return surf, terms, _radiance(terms)
     if method == "gouraud":
-        vertex_terms, record = _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
+        vertex_terms, record = _pre_pass(jit, kept, (method, model),
+                                         lambda: shading.gouraud_vertices(jit, dev, model, view),
                                          lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
         radiance = dr.minimum(shading.gouraud_radiance(jit, surf, record), FLOAT32_MAX)
         return surf, shading.gouraud(jit, surf, vertex_terms), radiance
     if method == "flat":
         triangle_terms, triangle_radiance = _pre_pass(jit, kept, (method, model),
-                                                      lambda: shading.flat_triangles(jit, dev, model),
+                                                      lambda: shading.flat_triangles(jit, dev, model, view),
                                                       lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
         return surf, shading.flat(jit, surf, triangle_terms), _as_rgb(jit, surf.at_triangle(jit.module.Array4f,
                                                                                               triangle_radiance))

@@ -87,13 +87,21 @@ def one_line(text: str) -> str:
 
 @dataclass(frozen=True)
 class Camera:
-    """Look-at pinhole camera; ``fov`` is the vertical field of view in degrees."""
+    """Look-at camera: a pinhole (``projection`` "perspective", ``fov`` the vertical field of view in
+    degrees) or "orthographic" (parallel rays along the view; ``half_height`` the half extent of the
+    image's height in metres, its width's half_height W / H; ``fov`` unused)."""
     eye: Vec3 = (0.0, 0.0, 4.0)
     target: Vec3 = (0.0, 0.0, 0.0)
     up: Vec3 = (0.0, 1.0, 0.0)
     fov: float = 40.0
     width: int = 256
     height: int = 256
+    projection: str = "perspective"
+    half_height: float = 1.0
+
+    @property
+    def ortho(self) -> bool:
+        return self.projection == "orthographic"
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,9 @@ For a ray from the eye (the origin) along d, Moller-Trumbore's quantities are li
 
 so :func:`triangle_planes` computes N, U, V and c once per triangle and a sample evaluates
 three dot products (d need not be unit: u, v and the hit d t do not depend on its length).
+An orthographic camera's rays are parallel (d the view direction) from points o of the image plane
+through the eye, so a sample runs Moller-Trumbore on its triangle's vertices with T = o - p0, and
+b = -d everywhere (Surface, :func:`gouraud_vertices`, :func:`flat_triangles`).
 Surfaces are one-sided like Mitsuba's BSDFs: where n . b <= 0 they reflect nothing (but they still
 occlude), and a light below a triangle's own plane (n_g . s <= 0) does not reach it.
 
@@ -60,16 +63,34 @@ def _normalize(v, fallback):
     return dr.select(ok, v * dr.rcp(dr.select(ok, length, 1.0)), fallback)
 
 
-def sample_rays(jit, view, k: int, unit: bool = True):
-    """The ray direction of every sample (unit, or forward + u right + w up), in the visibility
-    buffer's block layout."""
+def _image_plane(jit, view, k: int):
+    """(forward, u right, w up) of every sample, in the visibility buffer's block layout: u, w its
+    tangents (perspective) or metres (orthographic) from the image's centre."""
     Xi, Yi = raster.sample_grid(jit, view, k)
     X, Y = jit.Float(Xi) + 0.5, jit.Float(Yi) + 0.5
     u = (2.0 / view.width * X - 1.0) * view.tan_x
     w = (1.0 - 2.0 / view.height * Y) * view.tan_y
     f, r, up = (jit.Array3f(*map(float, a)) for a in (view.forward, view.right, view.up))
-    d = f + r * u + up * w
+    return f, r * u, up * w
+
+
+def sample_rays(jit, view, k: int, unit: bool = True):
+    """The ray direction of every sample (unit, or forward + u right + w up), in the visibility
+    buffer's block layout; an orthographic view's is forward for every sample."""
+    f, ru, wu = _image_plane(jit, view, k)
+    if view.ortho:
+        return f + ru * 0.0
+    d = f + ru + wu
     return dr.normalize(d) if unit else d
+
+
+def sample_origins(jit, view, k: int):
+    """The eye-relative ray origin of every sample: the eye in perspective (None), a point of the
+    image plane through the eye in an orthographic view (u right + w up, metres)."""
+    if not view.ortho:
+        return None
+    _, ru, wu = _image_plane(jit, view, k)
+    return ru + wu
 
 
 RECORD = 16    # floats per triangle in Planes.record: N (3), U (3), V (3), c, ng (3), n0 (3)
@@ -138,8 +159,8 @@ class Surface:
     triangle's value, fetched once per frame into a width-1 array, by a select. When no triangle
     was walked (``walked`` False: every visible sample is a wide triangle's), no sample gathers."""
 
-    def __init__(self, jit, dev, keys, d, wide=(), walked=True):
-        self.jit, self.dev, self.d, self.walked = jit, dev, d, walked
+    def __init__(self, jit, dev, keys, d, wide=(), walked=True, origin=None):
+        self.jit, self.dev, self.d, self.walked, self.origin = jit, dev, d, walked, origin
         self.valid = keys != 0xFFFF_FFFF_FFFF_FFFF
         self.tri = dr.select(self.valid, jit.UInt32(keys & 0xFFFFFFFF), 0)
         self._wide = [w.tri for w in wide]
@@ -151,8 +172,25 @@ class Surface:
 
     @functools.cached_property
     def _plane(self):
+        if self.origin is not None:
+            return self._parallel[:3]
         g = self._record
         return barycentrics(self.d, _vec(self.jit, g, 0), _vec(self.jit, g, 3), _vec(self.jit, g, 6))
+
+    @functools.cached_property
+    def _parallel(self):
+        """(lambda, ok, 1 / det, t) of rays from ``origin`` along d (an orthographic view): Moller-
+        Trumbore on the triangle's vertices, T = o - p0, P = d x e2, Q = T x e1, det = e1 . P,
+        u = T . P / det, v = d . Q / det, t = e2 . Q / det, clamped as :func:`barycentrics`."""
+        p0, p1, p2 = (dr.gather(self.jit.Array3f, self.dev.positions, i, self.valid) for i in self.idx)
+        e1, e2, T = p1 - p0, p2 - p0, self.origin - p0
+        P, Q = dr.cross(self.d, e2), dr.cross(T, e1)
+        det = dr.dot(e1, P)
+        ok = dr.abs(det) > 1e-30
+        inv = dr.select(ok, dr.rcp(det), 0.0)
+        u = dr.select(ok, dr.clip(dr.dot(T, P) * inv, 0.0, 1.0), 1.0 / 3.0)
+        v = dr.select(ok, dr.clip(dr.dot(self.d, Q) * inv, 0.0, 1.0 - u), 1.0 / 3.0)
+        return (1.0 - u - v, u, v), ok, inv, dr.dot(e2, Q) * inv
 
     @property
     def lam(self):
@@ -162,6 +200,11 @@ class Surface:
     def p(self):
         """The hit on the triangle's plane: exact even where snapping put the sample a hair outside."""
         _, ok, inv = self._plane
+        if self.origin is not None:
+            dist = self._parallel[3]
+            hit = ok & (dist > 0)
+            centroid = dr.gather(self.jit.Array3f, self.dev.planes.centroid, self.tri, self.valid & ~hit)
+            return dr.select(hit, self.origin + self.d * dist, centroid)
         dist = self._record[9] * inv
         hit = ok & (dist > 0)
         centroid = dr.gather(self.jit.Array3f, self.dev.planes.centroid, self.tri, self.valid & ~hit)
@@ -221,10 +264,11 @@ def gouraud_record(jit, dev, c) -> tuple:
 
 def gouraud_radiance(jit, surf: Surface, record):
     """Each sample's Gouraud colour from its triangle's :func:`gouraud_record`: sum_i c_i lambda_i
-    with :func:`barycentrics`, as Surface interpolates (the same numbers, two packet loads)."""
+    with :func:`barycentrics`, as Surface interpolates (the same numbers, two packet loads); an
+    orthographic view's rays start on the image plane: Surface's barycentrics."""
     g, h = (surf.at_triangle(jit.module.ArrayXf, r, shape=size) for r, size in zip(record, GOURAUD, strict=True))
     f = [g[j] for j in range(16)] + [h[j] for j in range(2)]
-    lam, _, _ = barycentrics(surf.d, *(_vec(jit, f, j) for j in (0, 3, 6)))
+    lam = surf.lam if surf.origin is not None else barycentrics(surf.d, *(_vec(jit, f, j) for j in (0, 3, 6)))[0]
     c = [_vec(jit, f, j) for j in (9, 12, 15)]
     return c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
 
@@ -314,10 +358,17 @@ def phong(jit, dev, surf: Surface, model) -> Terms:
     return evaluate(jit, dev, surf.p, surf.n, surf.ng, surf.b, surf.obj, model, surf.valid)
 
 
-def gouraud_vertices(jit, dev, model) -> Terms:
+def _toward_eye(jit, view, p, fallback):
+    """b: from eye-relative points p towards the eye, or against the view of an orthographic one."""
+    if view is not None and view.ortho:
+        return -jit.Array3f(*map(float, view.forward)) + p * 0.0
+    return _normalize(-p, fallback)
+
+
+def gouraud_vertices(jit, dev, model, view=None) -> Terms:
     """The model at every vertex (vertex normal, b towards the eye)."""
     p, n = dev.positions, dev.normals
-    b = _normalize(-p, n)
+    b = _toward_eye(jit, view, p, n)
     return evaluate(jit, dev, p, n, n, b, dev.vertex_object, model, jit.Bool(True))
 
 
@@ -329,12 +380,12 @@ def gouraud(jit, surf: Surface, vertex_terms: Terms) -> Terms:
     return Terms(**{name: interpolate(getattr(vertex_terms, name), kind) for name, kind in _kinds(jit).items()})
 
 
-def flat_triangles(jit, dev, model) -> Terms:
+def flat_triangles(jit, dev, model, view=None) -> Terms:
     """The model once per triangle: centroid, face normal."""
     p = [dr.gather(jit.Array3f, dev.positions, dev.faces[c]) for c in range(3)]
     centroid = (p[0] + p[1] + p[2]) * (1.0 / 3.0)
     ng = _normalize(dr.cross(p[1] - p[0], p[2] - p[0]), jit.Array3f(0, 0, 1))
-    b = _normalize(-centroid, ng)
+    b = _toward_eye(jit, view, centroid, ng)
     return evaluate(jit, dev, centroid, ng, ng, b, dev.face_object, model, jit.Bool(True))
 
 

@@ -39,7 +39,7 @@ def chord_lengths(scene: Scene, objects: list[int], backend: str | None = None) 
     view = camera.view(c, 1)
     j, i = np.mgrid[0:H, 0:W]
     d = camera.ray_direction(view, i + 0.5, j + 0.5).reshape(-1, 3)
-    o = np.broadcast_to(np.asarray(c.eye, np.float64), d.shape)
+    o = camera.ray_origin(view, i + 0.5, j + 0.5).reshape(-1, 3)
     ray = mi.Ray3f(mi.Point3f(*(mi.Float(o[:, k].astype(np.float32)) for k in range(3))),
                    mi.Vector3f(*(mi.Float(d[:, k].astype(np.float32)) for k in range(3))))
     first = mscene.ray_intersect(ray)

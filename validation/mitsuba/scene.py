@@ -9,7 +9,9 @@ validation.mitsuba.variant).
 The mapping (the physics conventions of README.md, side by side):
 
 - camera eye / target / up, fov: ``perspective``, ``to_world = look_at(eye, target, up)``,
-  ``fov_axis = "y"``, ``near_clip`` = phong.camera.near_clip, ``far_clip`` beyond the scene;
+  ``fov_axis = "y"``, ``near_clip`` = phong.camera.near_clip, ``far_clip`` beyond the scene; an
+  orthographic camera (half_height h): ``orthographic``, ``to_world = look_at(...) scale(h W/H, h W/H, 1)``
+  (Mitsuba's sensor sees [-1, 1] x [-H/W, H/W] of its camera space);
 - width x height: ``hdrfilm``, ``rfilter = box``, ``pixel_format = rgb``, float32;
 - an object (any shape): ``mi.Mesh`` from phong.geometry's arrays, the very triangles and vertex
   normals; ``normals = "face"`` gives no vertex normals (Mitsuba shades with the geometric normal);
@@ -270,6 +272,25 @@ def _far_clip(scene: Scene, geo) -> float:
 
 # --------------------------------------------------------------------------- the scene
 
+def _projection(c) -> dict:
+    """The sensor's type and field of view (module docstring)."""
+    if c.ortho:
+        return {"type": "orthographic"}
+    return {"type": "perspective", "fov": float(c.fov), "fov_axis": "y"}
+
+
+def _sensor_to_world(c, width, height) -> dict:
+    """The sensor's to_world: the look-at frame, scaled to the extent of an orthographic view."""
+    if not c.ortho:
+        return {"look_at": {"origin": list(map(float, c.eye)), "target": list(map(float, c.target)),
+                            "up": list(map(float, c.up))}}
+    right, up, forward = camera.frame(c)
+    s = float(c.half_height) * int(width or c.width) / int(height or c.height)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = -right * s, up * s, forward, c.eye   # Mitsuba's x: left
+    return {"matrix": m.tolist()}
+
+
 def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | None = None,
                materials: str = "scene", spp: int = 64, seed: int = 0,
                width: int | None = None, height: int | None = None, spectral: bool = False) -> dict:
@@ -290,10 +311,9 @@ def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | 
         "type": "scene",
         "integrator": integ,
         "sensor": {
-            "type": "perspective", "fov": float(c.fov), "fov_axis": "y",
+            **_projection(c),
             "near_clip": float(camera.near_clip(c)), "far_clip": _far_clip(scene, geo),
-            "to_world": {"look_at": {"origin": list(map(float, c.eye)), "target": list(map(float, c.target)),
-                                     "up": list(map(float, c.up))}},
+            "to_world": _sensor_to_world(c, width, height),
             "film": {"type": "hdrfilm", "width": int(width or c.width), "height": int(height or c.height),
                      "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"},
             "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},

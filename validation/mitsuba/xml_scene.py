@@ -24,7 +24,8 @@ point, spot, directional as themselves; ``constant`` is the Phong ambient term; 
 ambient of its mean radiance (solid-angle weighted); an ``area`` emitter on a rectangle or disk is
 that area light, on a sphere a sphere light, on any other shape a square of the shape's area at its
 centroid facing its mean normal. Sensor: ``perspective`` (its fov through Mitsuba's ``parse_fov``,
-every ``fov_axis``, ``focal_length``) and ``thinlens`` (as a pinhole); film width and height; a box
+every ``fov_axis``, ``focal_length``), ``thinlens`` (as a pinhole) and ``orthographic`` (the native
+orthographic camera: half extents |x axis| and |y axis| H / W of its to_world); film width and height; a box
 filter is the native box supersampling. What differs is one :class:`phong.scene.Approximation`
 {object, plugin, native, reason}; a plugin with no native counterpart at all is a SceneError naming
 the file, the element and the plugin, unless ``skip_unsupported`` (then it is left out, named).
@@ -301,9 +302,9 @@ class _Reader:
     # ------------------------------------------------------------------ sensor
     def sensor(self, index: int):
         plugin = self.plugin(index)
-        if plugin not in ("perspective", "thinlens"):
-            raise SceneError(self.path, self.name(index), f"plugin {plugin!r}: the native camera is a pinhole "
-                                                          f"(perspective or thinlens)")
+        if plugin not in ("perspective", "thinlens", "orthographic"):
+            raise SceneError(self.path, self.name(index), f"plugin {plugin!r}: the native camera is a pinhole or "
+                                                          f"orthographic (perspective, thinlens or orthographic)")
         if plugin == "thinlens":
             self.note(index, "a pinhole camera", "no depth of field natively")
         film = next((c for c in self.children(index) if self.plugin(c) in ("hdrfilm", "specfilm")), None)
@@ -316,14 +317,9 @@ class _Reader:
         if film is not None:
             self.film(film)
         p = self.props(index)
-        try:
-            fov_x = float(mi.parse_fov(p, width / height))
-        except Exception as e:  # noqa: BLE001 - Mitsuba's check of fov / fov_axis / focal_length
-            raise SceneError(self.path, f"{self.name(index)}.fov", _first_line(e)) from None
-        fov_y = math.degrees(2 * math.atan(math.tan(math.radians(fov_x) / 2) * height / width))
-        if not (0 < fov_y < 179):
-            self.error(index, "fov", f"expected a vertical field of view in (0, 179) degrees, got {fov_y:g}")
         m = self.matrix(index)
+        fov_y, half_height = (40.0, self.half_height(index, m, width / height)) if plugin == "orthographic" \
+            else (self.fov(index, p, width, height), 1.0)
         eye, forward, up = m[:3, 3], m[:3, 2], m[:3, 1]
         if not (np.linalg.norm(forward) > 0 and np.linalg.norm(up) > 0):
             self.error(index, "to_world", "a degenerate camera frame")
@@ -340,8 +336,32 @@ class _Reader:
         if not 1 <= spp <= MAX_SPP:
             self.error(sampler, "sample_count", f"expected 1 to {MAX_SPP}, got {spp}")
         camera = Camera(eye=_vec(eye), target=_vec(eye + forward / np.linalg.norm(forward)), up=_vec(up),
-                        fov=fov_y, width=width, height=height)
+                        fov=fov_y, width=width, height=height, projection=plugin if plugin == "orthographic"
+                        else "perspective", half_height=half_height)
         return camera, RenderSettings(supersample=supersample), spp
+
+    def fov(self, index: int, p, width: int, height: int) -> float:
+        """A perspective sensor's vertical field of view in degrees, through Mitsuba's ``parse_fov``."""
+        try:
+            fov_x = float(mi.parse_fov(p, width / height))
+        except Exception as e:  # noqa: BLE001 - Mitsuba's check of fov / fov_axis / focal_length
+            raise SceneError(self.path, f"{self.name(index)}.fov", _first_line(e)) from None
+        fov_y = math.degrees(2 * math.atan(math.tan(math.radians(fov_x) / 2) * height / width))
+        if not (0 < fov_y < 179):
+            self.error(index, "fov", f"expected a vertical field of view in (0, 179) degrees, got {fov_y:g}")
+        return fov_y
+
+    def half_height(self, index: int, m: np.ndarray, aspect: float) -> float:
+        """An orthographic sensor's half extent of the image's height (metres): Mitsuba's sensor sees
+        [-1, 1] x [-1/aspect, 1/aspect] of its camera space, scaled by to_world, so h_y = |y axis| / aspect
+        (and h_x = |x axis|); unequal scales of x and y would stretch the image: named."""
+        sx, sy = float(np.linalg.norm(m[:3, 0])), float(np.linalg.norm(m[:3, 1]))
+        h = sy / aspect
+        if not (math.isfinite(h) and h > 1e-6):
+            self.error(index, "to_world", f"expected a positive orthographic extent, got a y scale of {sy:g}")
+        if abs(sx - sy) > 1e-6 * max(sx, sy):
+            self.note(index, f"the y scale {sy:g} for x too", "the native orthographic view keeps square pixels")
+        return h
 
     def film(self, index: int):
         p = self.props(index)

@@ -36,6 +36,21 @@ def pixel_rays(scene):
     return camera.ray_direction(v, i + 0.5, j + 0.5)  # (H, W, 3)
 
 
+def pixel_origins(scene):
+    """The pixels' ray origins (H, W, 3): the eye, or the image plane of an orthographic camera."""
+    v = camera.view(scene.camera, 1)
+    j, i = np.mgrid[0:v.height, 0:v.width]
+    return camera.ray_origin(v, i + 0.5, j + 0.5)
+
+
+def toward_eye(scene, p):
+    """b at points p (N, 3): towards the eye, or against the view of an orthographic camera."""
+    v = camera.view(scene.camera, 1)
+    if v.ortho:
+        return np.broadcast_to(-v.forward, p.shape)
+    return unit(v.eye - p)
+
+
 def intersect(eye, d, p0, p1, p2):
     """Barycentrics (l0, l1, l2) and distance of rays eye + t d with triangles' planes."""
     e1, e2 = p1 - p0, p2 - p0
@@ -139,13 +154,12 @@ def material_arrays(scene, geo, obj):
 def shade(scene, triangle, shading="phong", model="physical"):
     """Expected (H, W, 3) radiance for the pixels whose triangle is known (-1: background)."""
     geo = geometry.scene_geometry(scene)
-    eye = np.asarray(scene.camera.eye, dtype=np.float64)
-    d = pixel_rays(scene)
+    d, o = pixel_rays(scene), pixel_origins(scene)
     mask = triangle >= 0
     tri = triangle[mask]
     f = geo.faces[tri]
     P, N = geo.positions, geo.normals
-    lam, dist = intersect(eye, d[mask], P[f[:, 0]], P[f[:, 1]], P[f[:, 2]])
+    lam, dist = intersect(o[mask], d[mask], P[f[:, 0]], P[f[:, 1]], P[f[:, 2]])
     # as the renderer: positions on the triangle's plane, barycentrics clamped to the triangle
     # (a sample may lie up to 1/32 sample outside it after snapping)
     u = np.clip(lam[:, 1], 0, 1)
@@ -155,7 +169,7 @@ def shade(scene, triangle, shading="phong", model="physical"):
     obj = geo.face_object[tri]
     out = np.zeros(triangle.shape + (3,))
     if shading == "phong":
-        p = eye + dist[:, None] * d[mask]
+        p = o[mask] + dist[:, None] * d[mask]
         n = np.sum(lam * N[f], 1)
         # an interpolated normal of zero length (vertex normals that cancel) falls back to the
         # face normal, as in the renderer
@@ -163,12 +177,12 @@ def shade(scene, triangle, shading="phong", model="physical"):
         terms = reflect(scene, p, n, ng, -d[mask], material_arrays(scene, geo, obj), model)
     elif shading == "gouraud":
         vobj = np.repeat(np.arange(len(geo.meshes)), [m.positions.shape[0] for m in geo.meshes])
-        vt = reflect(scene, P, N, N, unit(eye - P), material_arrays(scene, geo, vobj), model)
+        vt = reflect(scene, P, N, N, toward_eye(scene, P), material_arrays(scene, geo, vobj), model)
         terms = [np.sum(lam * c[f], 1) for c in vt]
     else:
         c = P[geo.faces].mean(1)
         fng = unit(np.cross(P[geo.faces[:, 1]] - P[geo.faces[:, 0]], P[geo.faces[:, 2]] - P[geo.faces[:, 0]]))
-        tt = reflect(scene, c, fng, fng, unit(eye - c), material_arrays(scene, geo, geo.face_object), model)
+        tt = reflect(scene, c, fng, fng, toward_eye(scene, c), material_arrays(scene, geo, geo.face_object), model)
         terms = [x[tri] for x in tt]
     out[mask] = terms[0] + terms[1] + terms[2]
     return out

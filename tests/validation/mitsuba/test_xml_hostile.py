@@ -63,7 +63,7 @@ def _structural(folder):
         ("broken ref", s.replace('<ref id="red"/>', '<ref id="blue"/>')),
         ("no sensor", s.replace(s[s.index("<sensor"):s.index("</sensor>") + 9], "")),
         ("no shapes", small_scene().split("<bsdf")[0] + '<emitter type="constant"/></scene>'),
-        ("orthographic", s.replace('"perspective"', '"orthographic"')),
+        ("radiancemeter", s.replace('"perspective"', '"radiancemeter"')),   # orthographic is drawn now
         ("unknown shape", s.replace('type="sphere"', 'type="teacup"')),
         ("unknown bsdf", s.replace('type="diffuse" id="red"', 'type="velvetish" id="red"')),
         ("hair bsdf", s.replace('type="diffuse" id="red"', 'type="hair" id="red"')),
@@ -166,6 +166,6 @@ def test_skip_unsupported_renders_the_rest_only_for_what_it_can_leave_out(tmp_pa
     f = write(tmp_path, "hair.xml", s.replace('type="diffuse" id="red"', 'type="hair" id="red"'))
     scene = xml_scene.load_xml(f, skip_unsupported=True)
     assert [o.name.split(" ")[0] for o in scene.objects] == ["shape[id=floor]"]
-    g = write(tmp_path, "ortho.xml", s.replace('"perspective"', '"orthographic"'))
-    with pytest.raises(ValueError, match="orthographic"):
+    g = write(tmp_path, "meter.xml", s.replace('"perspective"', '"radiancemeter"'))
+    with pytest.raises(ValueError, match="radiancemeter"):
         xml_scene.load_xml(g, skip_unsupported=True)
