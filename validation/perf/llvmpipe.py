@@ -217,6 +217,8 @@ class Llvmpipe:
         geo = geometry.scene_geometry(scene)
         if len(scene.materials) != 1 or len(scene.lights) != 1 or not isinstance(scene.lights[0], PointLight):
             raise ValueError("the llvmpipe side draws one material under one point light")
+        if scene.camera.ortho:
+            raise ValueError("the llvmpipe side draws a pinhole camera, not an orthographic one")
         eye = np.asarray(scene.camera.eye, dtype=np.float64)
         rel = np.ascontiguousarray(geo.positions - eye, dtype=np.float32)
         m = phong_params(scene.materials[0])

@@ -46,6 +46,15 @@ def test_the_to_world_scale_is_the_half_extents(tmp_path):
     assert np.allclose(camera.ray_direction(v, np.array([3.5, 20.0]), np.array([1.0, 9.0])), v.forward)
 
 
+def test_export_writes_the_orthographic_sensor_back(tmp_path):
+    """The truth as Mitsuba XML (export) keeps the sensor orthographic: read again, the same extents."""
+    out = tmp_path / "exported" / "ortho.xml"
+    out.parent.mkdir()
+    assert phong_validate(["export", str(_scene(tmp_path)), "-D", "spp=16", "-o", str(out)]) == 0
+    c = xml_scene.load_xml(out).camera
+    assert c.projection == "orthographic" and c.half_height == pytest.approx(1.5)
+
+
 def test_a_native_orthographic_render_agrees_with_mitsubas(tmp_path):
     out = tmp_path / "out"
     status = phong_validate(["run", str(_scene(tmp_path)), "-D", "spp=64", "-o", str(out), "--timing-runs", "1",
