@@ -52,7 +52,7 @@ def test_history_backfills_an_xml_scene_with_its_defines(tmp_path):
     p = subprocess.run([sys.executable, "-m", "validation", "history", sha, "--repo", str(repo), "--history", str(db),
                         "--env-dir", str(tmp_path / "envs"), "--branch", "main", str(scene), "-D", "r=0.3",
                         "-D", "spp=8", "--supersample", "2", "--timing-runs", "1"],
-                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)   # this checkout's code
     assert p.returncode == 0, p.stdout + p.stderr
     h = open_history(str(db))
     try:
