@@ -335,7 +335,7 @@ class Renderer:
                 rgb = dr.ravel(color)
                 dr.eval(rgb)
             else:
-                pre = _pre_pass_of(jit, dev, shading, model, self._kept)
+                pre = _pre_pass_of(jit, dev, shading, model, self._kept, view)
                 form, source = _visibility_source(vis)
                 rgb = self._pixel_pass(shading, model, k, width, height, vis.walked, form)((source, vis.wide, pre))
                 dr.eval(rgb)
@@ -362,16 +362,17 @@ def _box(jit, color, k: int):
     return jit.Array3f(*(dr.block_sum(c, k * k) * inv for c in (color.x, color.y, color.z)))
 
 
-def _pre_pass_of(jit, dev, method: str, model: str, kept: dict):
+def _pre_pass_of(jit, dev, method: str, model: str, kept: dict, view=None):
     """The Gouraud (per-vertex) or flat (per-triangle) pre-pass of ``method``, (terms, radiance
-    record), computed or kept (:func:`_pre_pass`); None for Phong shading (it has none)."""
+    record), computed or kept (:func:`_pre_pass`); None for Phong shading (it has none). ``view``: the
+    camera's, whose forward is b in an orthographic view."""
     if method not in ("flat", "gouraud", "phong"):
         raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
     if method == "gouraud":
-        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model),
+        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model, view),
                          lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
     if method == "flat":
-        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model),
+        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model, view),
                          lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
     return None
 
@@ -401,7 +402,8 @@ def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool, form: s
         if wides:
             X, Y = raster.sample_grid(jit, view, k)
             keys, _ = wide.nearest(jit, view, wides, X, Y, keys)
-        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wides, walked)
+        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wides, walked,
+                               shading.sample_origins(jit, view, k))
         return dr.ravel(_box(jit, _sample_radiance(jit, dev, surf, method, model, pre), k))
     return f
 
@@ -436,8 +438,9 @@ def _shade(jit, dev, view, vis, k: int, method: str, model: str, kept: dict):
     terms); flat and Gouraud shading compute it once per triangle or vertex and gather it (flat:
     the same numbers; Gouraud: the vertices' sums interpolated, a third of the gathers, within a
     few float32 ulps of the sum of the interpolated terms)."""
-    surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked)
-    pre = _pre_pass_of(jit, dev, method, model, kept)
+    surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, k, unit=False), vis.wide, vis.walked,
+                           shading.sample_origins(jit, view, k))
+    pre = _pre_pass_of(jit, dev, method, model, kept, view)
     if method == "phong" or dev.textures:
         terms = _textured_terms(jit, dev, surf, method, model, pre)
         return surf, terms, _radiance(terms)

@@ -114,7 +114,7 @@ def chart_figure(path: Path, charts: list[dict]) -> dict[str, Path]:
                     ax.set_title(_light(s), fontsize="small")
                 if col == 0:
                     ax.set_ylabel(label.split(" (")[0], fontsize="x-small")
-        fig.colorbar(image, ax=axes, shrink=0.8, label=f"CIEDE2000 vs the spectral truth (≥ {DE_TOP:g} alike)")
+        fig.colorbar(image, ax=axes, shrink=0.8, label=f"ΔE2000 vs the spectral truth\n(≥ {DE_TOP:g}: one colour)")
         return figures.save(fig, path)
 
 
