@@ -149,9 +149,23 @@ def test_the_scheduler_refuses_a_tls_peer_that_shows_no_certificate(tls_cluster)
     context.check_hostname = False                  # Security.temporary()'s certificate names no host
     host, port = c.address.removeprefix("tls://").rsplit(":", 1)
     with socket.create_connection((host, int(port)), timeout=30) as raw, context.wrap_socket(raw) as tls:
-        with pytest.raises(ssl.SSLError, match="CERTIFICATE_REQUIRED"):
-            tls.sendall(b"\0" * 64)
-            tls.recv(64)
+        assert _cut(tls) in ("the alert certificate required", "closed")
+
+
+def _cut(tls) -> str:
+    """How the scheduler ended a connection that showed no certificate: its TLS 1.3 alert, or the
+    close that can overtake the alert on the way (an EOF, a reset, or an empty read); anything else
+    (an answer) is returned as it is, for the assertion to show."""
+    try:
+        tls.sendall(b"\0" * 64)
+        data = tls.recv(64)
+    except ssl.SSLEOFError:
+        return "closed"
+    except ssl.SSLError as e:
+        return "the alert certificate required" if "CERTIFICATE_REQUIRED" in str(e) else f"SSLError {e}"
+    except (ConnectionResetError, BrokenPipeError):
+        return "closed"
+    return "closed" if data == b"" else f"answered {data!r}"
 
 
 # --------------------------------------------------------------------------- bad options, plain schedulers

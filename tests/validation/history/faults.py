@@ -10,7 +10,6 @@ import time
 import pytest
 
 render_module = importlib.import_module("phong.render")
-shading_module = importlib.import_module("phong.shading")
 
 
 @contextlib.contextmanager
@@ -36,16 +35,34 @@ def scaled_material(material: str, **factors):
 def slower_phong_shading(seconds: float):
     """Phong shading's pass (inside the renderer's "shade" timer) takes ``seconds`` longer: the
     same kernels, then that much more work on the CPU (a busy loop: work that a busy machine slows
-    as it slows the rest; a sleep would give the CPU away and wake late by milliseconds there)."""
-    real = shading_module.phong
+    as it slows the rest; a sleep would give the CPU away and wake late by milliseconds there).
+    The loop runs where every frame passes on the host, not inside a traced function: a frozen
+    pixel pass (phong.frozen) replays its kernels without calling the shading code again."""
+    real_pass, real_shade = render_module.Renderer._pixel_pass, render_module._shade
 
-    def phong(*args, **kw):
-        out = real(*args, **kw)
+    def busy():
         end = time.perf_counter() + seconds
         while time.perf_counter() < end:
             pass
+
+    def pixel_pass(self, method, *args, **kw):
+        found = real_pass(self, method, *args, **kw)
+        if method != "phong":
+            return found
+
+        def slower(frame):
+            out = found(frame)
+            busy()
+            return out
+        return slower
+
+    def shade(jit, dev, view, vis, k, method, *args, **kw):     # a frame with buffers
+        out = real_shade(jit, dev, view, vis, k, method, *args, **kw)
+        if method == "phong":
+            busy()
         return out
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(shading_module, "phong", phong)
+        mp.setattr(render_module.Renderer, "_pixel_pass", pixel_pass)
+        mp.setattr(render_module, "_shade", shade)
         yield
