@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from validation.commands.args import non_negative_int, positive_int
 from validation.history.settings import FACTOR
 
 
@@ -49,37 +50,17 @@ def add_arguments(parser) -> None:
     parser.add_argument("--remeasure", nargs="*", metavar="SCENE_OR_DIR",
                         help="BASE and NEW are git refs or source folders: render these scenes (default: a fast "
                              "subset of scenes/) with both, interleaved frame by frame, and judge the paired times")
-    parser.add_argument("--frames", type=_frames, default=30,
+    parser.add_argument("--frames", type=positive_int, default=30,
                         help="--remeasure: timed frames a side per scene (default 30; 10 at least to be judged)")
     parser.add_argument("--repo", metavar="DIR", default=None,
                         help="--remeasure: the git repository of BASE and NEW (default: this harness's own)")
-    parser.add_argument("--threads", type=_threads, default=1,
+    parser.add_argument("--threads", type=non_negative_int, default=1,
                         help="--remeasure: Dr.Jit threads per build (default 1: steadier on a shared machine; "
                              "0: Dr.Jit's own count)")
-    parser.add_argument("--processes", type=_frames, default=3,
+    parser.add_argument("--processes", type=positive_int, default=3,
                         help="--remeasure: worker processes per build, the fastest judged (default 3)")
     parser.add_argument("--seed", type=int, default=None,
                         help="--remeasure: the seed of the A / B order of every pair (default: a fresh one)")
-
-
-def _threads(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {v}")
-    return v
-
-
-def _frames(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {v}")
-    return v
 
 
 def _remeasure(args):
