@@ -673,6 +673,8 @@ def _check_radiance(scene: Scene, file) -> None:
     in use at most MAX_RADIANCE, naming the light's key (the product overflows, not either factor)."""
     used = {o.material for o in scene.objects}
     peak, name = max((peak_reflectance(m), m.name) for m in scene.materials if m.name in used)
+    if peak <= 0.0:
+        return  # every material in use is black: no light value can overflow the product
     emitters = [(f"light[{i}]", light) for i, light in enumerate(scene.lights)]
     emitters += [("ambient", scene.ambient)] if scene.ambient is not None else []
     for where, light in emitters:

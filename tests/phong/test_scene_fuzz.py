@@ -463,6 +463,8 @@ def test_found_by_the_fuzz_refused_with_the_key_and_the_range(name, path, value,
     ("point-roughplastic.toml", ("camera", "fov"), scene.MIN_FOV),
     ("spot-diffuse.toml", None, {("light", 0, "cutoff"): scene.MIN_CUTOFF, ("light", 0, "beam"): 0.0}),
     ("milk-skin-area.toml", ("material", 1, "ior"), scene.MAX_MEDIUM_IOR),
+    # found by the fuzz: the only material black, so the radiance bound MAX_RADIANCE / peak divided by 0
+    ("hard/spot-narrow.toml", ("material", 0, "diffuse"), 0),
 ])
 def test_the_bounds_themselves_load_and_render_finite(name, path, value):
     file, doc = _edited(name, path, value)
