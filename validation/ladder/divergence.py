@@ -27,6 +27,14 @@ own: against its base (the step's own gap) and against the truth (the gap so far
 The ambient row's Mitsuba side: the scene with its lights removed, ``direct``, the scene's BSDFs;
 its gap is the occlusion and the glossy reflection of the environment that ka La leaves out.
 
+A scene read from Mitsuba 3 XML (``scene.source``) has the file itself as step 1 (its integrator,
+sensor, film, filter and visible emitters), and every other Mitsuba rung is that file with only
+what the rung changes changed (validation.mitsuba.xml_rungs: the integrator for step 2, each BSDF
+for steps 2a and 3, dielectrics for 1a and 1b, the lights for the ambient row), so the user's
+sensor, film, filter, shapes, emitters and transforms are in every rung; what the native side
+draws differently (a tessellated sphere, no emitter shape, a box filter) is step 4's gap, and the
+translation names it.
+
 Rung 1r (``rgb_transport``) is the truth's very scene in the RGB variant, every spectrum replaced
 by the RGB it stands for (phong.spectra): light times reflectance per channel instead of per
 wavelength, the lecture's product of colours; its gap is metamerism (zero for a D65 light, which is
@@ -90,8 +98,10 @@ surface (a Phong exponent of 0, a spot light with beam = cutoff), where a k x k 
 not converge to the pixel integral, and a reference that Mitsuba's float32 arithmetic can
 compute (validation.stability.limits: not a tiny scene, one far from the origin, a
 spot cone narrower than float32 resolves), and no triangle on the very vertices of another (a
-surface drawn twice, once per winding: which one is seen is undefined); the ambient row's when
-ka La is exact. "all" requires
+surface drawn twice, once per winding: which one is seen is undefined), and, for a scene
+translated from a Mitsuba XML file, no approximation of the translation between step 3 and native
+shading (validation.mitsuba.xml_rungs.step4_approximations: a tessellated sphere, a filter, a
+mask, ...); the ambient row's when ka La is exact. "all" requires
 every test, "none" none. A test not required is still run and reported.
 """
 from __future__ import annotations
@@ -114,6 +124,7 @@ from validation.machine import machine_key, speed_probe
 from validation.measure import agreement, metrics
 from validation.measure.images import luminance
 from validation.measure.regions import medium_regions, regions, shadow_region
+from validation.mitsuba import xml_rungs
 from validation.mitsuba.probe import chord_lengths
 from validation.mitsuba.reference import render_reference
 from validation.mitsuba.scene import choose_integrator
@@ -371,6 +382,9 @@ def required_tests(scene: Scene, effects: phong_effects.Effects, mode: str = "au
     if effects.ambient and not (exact_ambient and not occluded):
         approx.append("ka La is exact only for an unoccluded Lambertian surface with ka = kd")
     approx += _reference_limits(scene)
+    translated = xml_rungs.step4_approximations(scene)
+    if translated:
+        approx.append(f"the translation of the scene's file approximates {'; '.join(translated)}")
     twins = _coincident_faces(scene)
     if twins:
         approx.append(f"{twins} triangles lie on the vertices of another (one surface drawn twice): which one "

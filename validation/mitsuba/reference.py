@@ -61,7 +61,7 @@ from phong.scene import Scene
 from validation import progress as progress_bars
 from validation.errors import MitsubaSceneError, ReferenceError
 from validation.machine import source_digest
-from validation.mitsuba import bsdf, xml_truth
+from validation.mitsuba import bsdf, xml_rungs, xml_truth
 from validation.mitsuba import scene as mitsuba_scene
 from validation.mitsuba import variant as mitsuba_variant
 from validation.store import Cache, digest, file_digest
@@ -293,7 +293,9 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
     film in linear sRGB): a spectral scene's truth.
     truth: the render is the scene's truth: a
     scene translated from a Mitsuba XML file (``scene.source``) is then that file itself, as it
-    stands (validation.mitsuba.xml_truth), its own integrator, sensor, film and filter.
+    stands (validation.mitsuba.xml_truth), its own integrator, sensor, film and filter; any other
+    render of such a scene is the file with only what the arguments and ``scene`` change changed
+    (validation.mitsuba.xml_rungs: the ladder's rungs).
     Raises ReferenceError when Mitsuba fails or returns NaN / Inf.
     """
     spp = int(spp if spp is not None else scene.reference.spp)
@@ -301,8 +303,10 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
         raise ValueError(f"spp: expected at least 2 (a variance needs two samples), got {spp}")
     choice = mitsuba_variant.use_variant(backend, spectral=spectral)
     _register_integrator()
-    if truth and scene.source.format == xml_truth.FORMAT:
-        return _xml_reference(scene, spp, seed, choice, cache, progress)
+    if scene.source.format == xml_truth.FORMAT:
+        rung = {} if truth else {"integrator": integrator, "max_depth": max_depth, "materials": materials,
+                                 "width": width, "height": height}
+        return _xml_reference(scene, spp, seed, choice, cache, progress, rung)
     spec = mitsuba_scene.scene_spec(scene, integrator=integrator, max_depth=max_depth, materials=materials, spp=spp,
                                      seed=seed, width=width, height=height, spectral=spectral)
     W, H = spec["sensor"]["film"]["width"], spec["sensor"]["film"]["height"]
@@ -322,33 +326,40 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
     return ref
 
 
-def _xml_reference(scene: Scene, spp: int, seed: int, choice, cache: bool, progress) -> Reference:
-    """The truth of a scene read from Mitsuba XML: the file rendered as it stands."""
+def _xml_reference(scene: Scene, spp: int, seed: int, choice, cache: bool, progress, rung: dict) -> Reference:
+    """A scene read from Mitsuba XML: the file rendered as it stands (``rung`` empty: the truth), or the
+    ladder's rung of it that ``scene`` and ``rung`` (render_reference's integrator, max_depth,
+    materials, width, height) ask for (validation.mitsuba.xml_rungs)."""
     source = xml_truth.Truth(scene)
-    W, H = source.size
+    derived = xml_rungs.derive(source, scene, rung["integrator"], rung["max_depth"], rung["materials"],
+                               rung["width"], rung["height"]) if rung else None
+    W, H = (rung.get("width") or source.size[0], rung.get("height") or source.size[1]) if rung else source.size
+    materials = rung.get("materials", "scene")
+    nested = derived.integrator if derived is not None else source.integrator
     layout = pass_layout(W, H, spp)
     key = digest({"format": FORMAT, "source": source.key(), "spp": int(spp), "seed": int(seed),
-                  "passes": len(layout), "variant": choice.variant, "versions": _versions(), "code": _code_digest()})
+                  "passes": len(layout), "variant": choice.variant, "versions": _versions(), "code": _code_digest(),
+                  **({"rung": derived.changes} if derived is not None and derived.changes else {})})
 
     def render():
         t0 = time.perf_counter()
+        what = "truth" if derived is None or not derived.changes else "rung"
         try:
-            mscene, integrator = source.load()
-            with progress_bars.Bar(progress, spp, f"{scene.name}: truth {source.integrator['type']} {W}x{H}") as bar:
+            mscene, integrator = source.load(derived)
+            with progress_bars.Bar(progress, spp, f"{scene.name}: {what} {nested['type']} {W}x{H}") as bar:
                 M1, M2 = _render_moments(mscene, layout, seed, bar, integrator)
         except Exception as e:  # noqa: BLE001 - Mitsuba raises RuntimeError and friends
             raise ReferenceError(f"{scene.name}: Mitsuba failed on {scene.source.file}: {type(e).__name__}: "
                                  f"{e}") from e
-        return _finish(scene, M1, M2, spp, seed, layout, "scene", choice, key, time.perf_counter() - t0,
-                       source.integrator)
+        return _finish(scene, M1, M2, spp, seed, layout, materials, choice, key, time.perf_counter() - t0, nested)
 
     if not cache:
         return render()
-    hit = _cached(key, (H, W), "scene", scene.name, spp, progress)
+    hit = _cached(key, (H, W), materials, scene.name, spp, progress)
     if hit is not None:
         return hit
     with CACHE.lock(key):
-        hit = _cached(key, (H, W), "scene", scene.name, spp, progress)
+        hit = _cached(key, (H, W), materials, scene.name, spp, progress)
         if hit is not None:
             return hit
         ref = render()

@@ -93,8 +93,8 @@ from phong.scene import (
 )
 from validation.errors import MitsubaSceneError
 
-__all__ = ["choose_integrator", "max_depth_rule", "bsdf_spec", "medium_spec", "light_spec", "scene_spec", "build",
-           "load", "MATERIAL_MODES", "INTEGRATORS", "DEFAULT_MAX_DEPTH"]
+__all__ = ["choose_integrator", "max_depth_rule", "bsdf_spec", "simulated", "medium_spec", "light_spec",
+           "scene_spec", "build", "load", "MATERIAL_MODES", "INTEGRATORS", "DEFAULT_MAX_DEPTH"]
 
 MATERIAL_MODES = ("scene", "phong", "blinnphong")
 INTEGRATORS = ("direct", "path", "volpath")
@@ -167,7 +167,7 @@ def choose_integrator(scene: Scene, integrator: str | None = None, max_depth: in
     return name, int(depth)
 
 
-def _simulated(m: Material, effects: phong_effects.Effects | None) -> bool:
+def simulated(m: Material, effects: phong_effects.Effects | None) -> bool:
     """Whether a dielectric is rendered as itself (its effect is on), not as its opaque stand-in."""
     if effects is None:
         return True
@@ -193,7 +193,7 @@ def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
     in ``effects`` is its opaque stand-in."""
     if materials not in MATERIAL_MODES:
         raise MitsubaSceneError(f"materials: expected one of {', '.join(MATERIAL_MODES)}, got {materials!r}")
-    if m.bsdf in DIELECTRICS and materials == "scene" and _simulated(m, effects):
+    if m.bsdf in DIELECTRICS and materials == "scene" and simulated(m, effects):
         d = {"type": m.bsdf, "int_ior": float(m.ior), "ext_ior": 1.0}
         if m.bsdf == "roughdielectric":
             d.update(distribution=m.distribution, alpha=float(m.alpha))

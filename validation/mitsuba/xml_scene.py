@@ -70,7 +70,7 @@ from phong.scene import (
 )
 from validation.mitsuba import variant as mitsuba_variant
 
-__all__ = ["load_xml", "parse", "DELTA_ALPHA", "FORMAT"]
+__all__ = ["load_xml", "parse", "namer", "DELTA_ALPHA", "FORMAT", "WRAPPERS"]
 
 FORMAT = "mitsuba-xml"
 #: the roughness that stands in for a delta (smooth) lobe: a Phong exponent of 2 / a^2 - 2 = 19998
@@ -391,11 +391,10 @@ class _Reader:
             depth = int(self.number(index, "max_depth", -1))
             indirect = depth == -1 or depth > 2
             name = "volpath" if plugin.startswith(("vol", "prbvol")) else "path"
-            if plugin not in ("path", "volpath"):
-                self.note(index, f"{name} for the derived rungs", "its nearest integrator of the harness")
             return (ReferenceSettings(spp=max(2, spp), integrator=name, max_depth=depth if depth != 0 else 1),
                     EffectOverrides(indirect=indirect))
-        self.note(index, "path for the derived rungs", "the harness derives its rungs from direct, path or volpath")
+        self.note(index, "indirect light assumed", "an integrator the harness does not know: the rungs before step 2 "
+                                                   "keep it, step 2 on render direct light")
         return ReferenceSettings(spp=max(2, spp), integrator="path"), EffectOverrides()
 
     # ------------------------------------------------------------------ shapes
@@ -784,6 +783,12 @@ def _line(f: Path, offset: int) -> int:
         return f.read_bytes()[:max(0, int(offset))].count(b"\n") + 1
     except OSError:
         return 0
+
+
+def namer(path, state):
+    """The name of each node of a parse of ``path``, as the translation names its elements
+    (``shape[id=teapot] (simple.xml:23)``): a function of the node's index."""
+    return _Reader(Path(path), state, True).name
 
 
 def config(strict: bool = True):

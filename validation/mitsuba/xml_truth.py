@@ -7,12 +7,17 @@ in the harness's ``rgb_moment`` so that the reference carries its per-pixel vari
 mitsuba.reference). A file without an integrator gets Mitsuba's default, ``path``. spp is the
 harness's (the file's ``sample_count`` unless ``--spp``), so is the seed of each pass.
 
+The ladder's other Mitsuba rungs are this parse with only what each rung changes changed
+(validation.mitsuba.xml_rungs); :meth:`Truth.translation` is the file's native translation they are
+measured against (loaded once per process and key).
+
 The cache key is the SHA-256 of the defines, the integrator and the bytes of every file the scene
 reads: the XML files (includes too) and every ``filename`` a plugin names, resolved as Mitsuba
 resolves it.
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import mitsuba as mi
@@ -73,15 +78,27 @@ class Truth:
                        "integrator": {k: str(v) for k, v in self.integrator.items()},
                        "files": [[f.name, file_digest(f)] for f in self.files()]})
 
-    def load(self):
-        """(the Mitsuba scene, the rgb_moment integrator around the file's own)."""
+    def translation(self) -> Scene:
+        """The file's native translation (validation.mitsuba.xml_scene.load_xml, whatever it leaves
+        out named), once per process for this key."""
+        return _translation(self.file, tuple(sorted(self.defines.items())), self.key())
+
+    def load(self, rung=None):
+        """(the Mitsuba scene, the rgb_moment integrator around the file's own), or around those of
+        ``rung`` (validation.mitsuba.xml_rungs.Rung: a changed parse and its integrator)."""
         thread = mi.Thread.thread()
         saved = mi.FileResolver(mi.file_resolver())
         try:           # as mi.load_file does, with the defines a file does not use ignored (see load_xml)
-            state, resolver = xml_scene.parse(self.file, self.defines, strict=False)
-            thread.set_file_resolver(resolver)
-            mscene = mi.parser.instantiate(xml_scene.config(strict=False), state)
+            state = rung.state if rung is not None else self.state
+            thread.set_file_resolver(self.resolver)
+            mscene = mi.parser.instantiate(xml_scene.config(strict=False), mi.parser.ParserState(state))
         finally:
             thread.set_file_resolver(saved)
-        integrator = mi.load_dict({"type": "rgb_moment", "nested": mi.load_dict(dict(self.integrator))})
+        nested = rung.integrator if rung is not None else self.integrator
+        integrator = mi.load_dict({"type": "rgb_moment", "nested": mi.load_dict(dict(nested))})
         return mscene, integrator
+
+
+@lru_cache(maxsize=4)
+def _translation(file: Path, defines: tuple, key: str) -> Scene:
+    return xml_scene.load_xml(file, dict(defines), skip_unsupported=True, strict=False)

@@ -129,9 +129,10 @@ def test_textures_are_their_mean_and_envmap_constant_are_ambient(tmp_path):
 # --------------------------------------------------------------------------- the truth is the file
 
 def test_the_truth_is_the_file_itself_its_visible_environment_and_its_unwrapped_integrator(tmp_path):
-    """The harness's own translation hides emitters (a black background); the file's direct
-    integrator shows its constant environment, radiance 0.25 exactly where a camera ray escapes.
-    ``moment`` is unwrapped to the integrator inside."""
+    """The file's direct integrator shows its constant environment, radiance 0.25 exactly where a
+    camera ray escapes, and so does the ladder's direct rung, derived from the file (the native
+    translation draws no emitter: a black background). ``moment`` is unwrapped to the integrator
+    inside."""
     f = write(tmp_path, "env.xml", small_scene('<emitter type="constant"><rgb name="radiance" value="0.25"/>'
                                                '</emitter>',
                                                integrator='<integrator type="moment"><integrator type="direct"/>'
@@ -142,7 +143,9 @@ def test_the_truth_is_the_file_itself_its_visible_environment_and_its_unwrapped_
     assert truth.integrator == "direct" and truth.mean.shape == (16, 24, 3)
     corner = truth.mean[0, 0]                             # the sky above the floor's far edge
     assert corner == pytest.approx((0.25, 0.25, 0.25), abs=1e-6) and truth.stderr[0, 0].max() == 0.0
-    assert derived.mean[0, 0].max() == 0.0                # the translation: emitters hidden
+    assert np.array_equal(derived.mean, truth.mean)       # the file is already direct: the same render
+    from phong.render import Renderer
+    assert Renderer(s).render("phong", "physical", 1).image[0, 0].max() == 0.0    # the native side: no emitter
 
 
 # --------------------------------------------------------------------------- the assets
@@ -184,8 +187,16 @@ def test_the_render_test_scene_passes_mitsubas_own_check_against_its_reference()
     # the check can fail: the reference against a 10 % brighter copy of itself, and the translation
     # (emitters hidden, textures as their means, masks ignored) against the reference
     assert not render_test(ref * 1.1, 256, ref, var).passed
-    derived = render_reference(s, spp=256, cache=False, integrator="path", max_depth=2)
-    assert not render_test(derived.mean, 256, ref, var).passed
+    import dataclasses
+
+    from phong.scene import Source
+    translated = dataclasses.replace(s, source=Source())     # rendered as the harness renders a TOML scene
+    assert not render_test(render_reference(translated, spp=256, cache=False, integrator="path", max_depth=2).mean,
+                           256, ref, var).passed
+    # a rung derived from the file (validation.mitsuba.xml_rungs) changes only what it changes: the
+    # integrator named again, with the file's own max_depth, is the file, and passes
+    derived = render_reference(s, spp=256, cache=False, seed=1, integrator="path", max_depth=2)
+    assert render_test(derived.mean, 256, ref, var).passed
 
 
 def test_a_define_the_file_does_not_use_is_refused_alone_and_ignored_among_several(small):
