@@ -11,6 +11,8 @@ origin, lands at continuous pixel coordinates
     X = W/2 (1 + x (1 / z) / tan_x),   Y = H/2 (1 - y (1 / z) / tan_y)     (perspective)
     X = W/2 (1 + x / h_x),             Y = H/2 (1 - y / h_y)               (orthographic)
 
+less the principal point's shift (sx, sy) = (ox W, oy H) of a camera's ``shift`` (ox, oy) (Mitsuba's
+``principal_point_offset``: pixel (X, Y) sees what the centred camera sees at (X + sx, Y + sy)),
 with tan_y = tan(fov / 2) for ``fov`` the vertical field of view (Mitsuba's ``fov_axis = "y"``),
 tan_x = tan_y W / H, and h_x, h_y the half extents (metres) of an orthographic view (a camera's:
 h_y = camera.half_height, h_x = h_y W / H). The depth
@@ -51,6 +53,7 @@ class View:
     near: float
     origin: tuple = (0.0, 0.0, 0.0)
     ortho: bool = False
+    shift: tuple = (0.0, 0.0)     # the principal point's offset, in samples (camera.shift x width, height)
 
 
 def look_at(forward, up, *, fallback: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -90,8 +93,9 @@ def view(cam: Camera, supersample: int = 1, width: int | None = None, height: in
     right, up, fwd = frame(cam)
     tan_y = float(cam.half_height) if cam.ortho else math.tan(math.radians(cam.fov) / 2)
     dist = float(np.linalg.norm(np.subtract(cam.target, cam.eye)))
+    shift = (0.0, 0.0) if cam.ortho else (float(cam.shift[0]) * w, float(cam.shift[1]) * h)
     return View(np.asarray(cam.eye, dtype=np.float64), right, up, fwd, tan_y, tan_y * w / h, w, h,
-                NEAR_FRACTION * dist, ortho=cam.ortho)
+                NEAR_FRACTION * dist, ortho=cam.ortho, shift=shift)
 
 
 def near_clip(cam: Camera) -> float:
@@ -114,7 +118,10 @@ def _pixels(view: View, x, y, inv_z=None):
     orthographic view). Every projection of the package goes through here, in this order of operations."""
     if inv_z is not None:
         x, y = x * inv_z, y * inv_z
-    return (0.5 * view.width) * (1.0 + x * (1.0 / view.tan_x)), (0.5 * view.height) * (1.0 - y * (1.0 / view.tan_y))
+    X, Y = (0.5 * view.width) * (1.0 + x * (1.0 / view.tan_x)), (0.5 * view.height) * (1.0 - y * (1.0 / view.tan_y))
+    if any(view.shift):
+        X, Y = X - view.shift[0], Y - view.shift[1]
+    return X, Y
 
 
 def project(view: View, v):
@@ -141,8 +148,8 @@ def project_points(view: View, points: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def _offsets(v: View, X, Y):
     """(u right, w up) at continuous pixel coordinates (X, Y): tangents, or metres (orthographic)."""
-    u = (2 * np.asarray(X) / v.width - 1) * v.tan_x
-    w = (1 - 2 * np.asarray(Y) / v.height) * v.tan_y
+    u = (2 * (np.asarray(X) + v.shift[0]) / v.width - 1) * v.tan_x
+    w = (1 - 2 * (np.asarray(Y) + v.shift[1]) / v.height) * v.tan_y
     return np.multiply.outer(u, v.right), np.multiply.outer(w, v.up)
 
 

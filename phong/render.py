@@ -3,7 +3,8 @@
 ``Renderer(scene)`` uploads the scene once (eye-relative positions, normals, per-object Phong
 coefficients, lights) and renders frames: vertex pass, clipping and setup, fragments and depth
 test (raster.py), one deferred shading pass (shading.py), then the box filter over the k x k
-samples of a pixel. ``phong.render`` is the one-call form.
+samples of a pixel, or the camera's tent or gaussian filter over the samples around it (film.py).
+``phong.render`` is the one-call form.
 
 Shadow maps depend on the lights, the geometry and the shadow settings, not on the image size,
 the supersampling, the shading or the model: a Renderer builds them in its first frame that
@@ -32,7 +33,7 @@ from dataclasses import dataclass, field
 import drjit as dr
 import numpy as np
 
-from . import backend, camera, effects, frozen, geometry, lights, raster, shading, shadows, textures, wide
+from . import backend, camera, effects, film, frozen, geometry, lights, raster, shading, shadows, textures, wide
 from .materials import FittedTable, material_params
 from .scene import MODEL_LOBE, PHONG_PARAMETERS, AreaLight, Scene, SphereLight, SpotLight
 
@@ -224,16 +225,17 @@ class Renderer:
         self._maps_built = 0         # shadow maps built so far; a pass made or refreshed after the n-th has n
 
     def _pixel_pass(self, method: str, model: str, k: int, width, height, walked: bool,
-                    form: str) -> frozen.FrozenPass:
-        """The frame's pixel pass (shading, box filter, r, g, b triples) for these settings, frozen
-        when ``self.freeze`` (phong.frozen); made once, given the arrays of new shadow maps, made
-        again only where those maps' settings changed."""
-        key = (method, model, k, width, height, walked, form, self.freeze)
+                    form: str, box: bool = True) -> frozen.FrozenPass:
+        """The frame's pixel pass (shading, box filter, r, g, b triples; ``box`` False: every
+        sample's, for phong.film) for these settings, frozen when ``self.freeze`` (phong.frozen);
+        made once, given the arrays of new shadow maps, made again only where those maps' settings changed."""
+        key = (method, model, k, width, height, walked, form, self.freeze, box)
         found = self._passes.get(key)
         if found is not None and found.maps != self._maps_built:
             found = found if found.refresh(self._device(model)) else None
         if found is None:
-            fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked, form)
+            fn = pixel_pass(self.jit, self._view(k, width, height), k if box else 1, method, model, walked, form,
+                            samples=k)
             # a textured scene's pass is traced: Dr.Jit cannot record a texture lookup's kernels
             # (RecordThreadState: "this function cannot be recorded"), so it is never frozen
             dev = self._device(model)
@@ -316,6 +318,7 @@ class Renderer:
         jit, dev = self.jit, self._device(model)
         view = self._view(k, width, height)
         W, H = view.width // k, view.height // k
+        box = film.is_box(s.camera.filter)
         timer = Timer()
         t_start = time.perf_counter()
         maps = self._shadows(timer)
@@ -330,17 +333,18 @@ class Renderer:
             pre_pass = "none" if shading == "phong" else "kept" if (shading, model) in self._kept else "computed"
             if buffers:
                 surf, terms, color = _shade(jit, dev, view, vis, k, shading, model, self._kept)
-                color = _box(jit, color, k)
+                color = _box(jit, color, k) if box else color
                 dr.eval(color, terms, surf.obj, surf.tri, surf.n, surf.valid)
                 rgb = dr.ravel(color)
                 dr.eval(rgb)
             else:
                 pre = _pre_pass_of(jit, dev, shading, model, self._kept, view)
                 form, source = _visibility_source(vis)
-                rgb = self._pixel_pass(shading, model, k, width, height, vis.walked, form)((source, vis.wide, pre))
+                rgb = self._pixel_pass(shading, model, k, width, height, vis.walked, form, box)((source, vis.wide, pre))
                 dr.eval(rgb)
         with timer("resolve"):
-            image = np.asarray(rgb).reshape(H, W, 3)
+            image = np.asarray(rgb).reshape(H, W, 3) if box else \
+                film.reconstruct(np.asarray(rgb), W, H, k, s.camera.filter)
         total = time.perf_counter() - t_start
         frame = Frame(image, dict(timer.times, total=total),
                       dict(triangles=self.geometry.triangle_count, screen_triangles=vis.triangles,
@@ -385,12 +389,15 @@ def _visibility_source(vis) -> tuple[str, object]:
     return ("keys", vis.keys) if vis.walked else ("none", None)
 
 
-def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool, form: str):
+def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool, form: str, samples: int | None = None):
     """fn(dev, (source, wide, pre)): the r, g, b triples of a frame's pixels from its visibility
     (``source`` of ``form``, :func:`_visibility_source`), its wide triangles and the Gouraud /
     flat pre-pass (:func:`_pre_pass`; None for Phong): the samples' keys (the ids made keys, the
-    wide triangles tested in), shaded by ``method`` and box-filtered, as :func:`_shade` computes
-    them, all in the kernel that writes the image (no keys buffer in between)."""
+    wide triangles tested in), shaded by ``method`` and box-filtered over k x k samples, as
+    :func:`_shade` computes them, all in the kernel that writes the image (no keys buffer in
+    between). ``samples``: the view's samples per pixel side when not k (k = 1 with ``samples`` > 1:
+    every sample's triples, unfiltered, for phong.film)."""
+    n = samples or k
     def f(dev, frame):
         source, wides, pre = frame
         if form == "ids":
@@ -400,10 +407,10 @@ def pixel_pass(jit, view, k: int, method: str, model: str, walked: bool, form: s
         else:
             keys = dr.full(jit.UInt64, raster.EMPTY, view.width * view.height)
         if wides:
-            X, Y = raster.sample_grid(jit, view, k)
+            X, Y = raster.sample_grid(jit, view, n)
             keys, _ = wide.nearest(jit, view, wides, X, Y, keys)
-        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, k, unit=False), wides, walked,
-                               shading.sample_origins(jit, view, k))
+        surf = shading.Surface(jit, dev, keys, shading.sample_rays(jit, view, n, unit=False), wides, walked,
+                               shading.sample_origins(jit, view, n))
         return dr.ravel(_box(jit, _sample_radiance(jit, dev, surf, method, model, pre), k))
     return f
 

@@ -87,11 +87,28 @@ def one_line(text: str) -> str:
 
 # --------------------------------------------------------------------------- the model
 
+#: the reconstruction filters of phong.film (Mitsuba's names)
+PIXEL_FILTERS = ("box", "tent", "gaussian")
+
+
+@dataclass(frozen=True)
+class PixelFilter:
+    """How a pixel's value is reconstructed from the samples around it (phong.film): ``box`` (the
+    mean of the pixel's own samples), ``tent`` of ``radius`` pixels, or ``gaussian`` of standard
+    deviation ``stddev`` pixels (cut off at 4 stddev), as Mitsuba's ``rfilter`` plugins."""
+    name: str = "box"
+    radius: float = 1.0                # tent
+    stddev: float = 0.5                # gaussian
+
+
 @dataclass(frozen=True)
 class Camera:
     """Look-at camera: a pinhole (``projection`` "perspective", ``fov`` the vertical field of view in
     degrees) or "orthographic" (parallel rays along the view; ``half_height`` the half extent of the
-    image's height in metres, its width's half_height W / H; ``fov`` unused)."""
+    image's height in metres, its width's half_height W / H; ``fov`` unused). ``shift``: the principal
+    point's offset from the image's centre in fractions of its width and height (Mitsuba's
+    ``principal_point_offset_x`` / ``_y``; perspective only); ``filter``: the film's reconstruction
+    filter. A TOML scene's camera has neither (a centred box-filtered pinhole); a translated scene's may."""
     eye: Vec3 = (0.0, 0.0, 4.0)
     target: Vec3 = (0.0, 0.0, 0.0)
     up: Vec3 = (0.0, 1.0, 0.0)
@@ -100,6 +117,8 @@ class Camera:
     height: int = 256
     projection: str = "perspective"
     half_height: float = 1.0
+    shift: tuple[float, float] = (0.0, 0.0)
+    filter: PixelFilter = PixelFilter()
 
     @property
     def ortho(self) -> bool:

@@ -67,7 +67,7 @@ def _image_plane(jit, view, k: int):
     """(forward, u right, w up) of every sample, in the visibility buffer's block layout: u, w its
     tangents (perspective) or metres (orthographic) from the image's centre."""
     Xi, Yi = raster.sample_grid(jit, view, k)
-    X, Y = jit.Float(Xi) + 0.5, jit.Float(Yi) + 0.5
+    X, Y = jit.Float(Xi) + (0.5 + view.shift[0]), jit.Float(Yi) + (0.5 + view.shift[1])   # camera.py's shift
     u = (2.0 / view.width * X - 1.0) * view.tan_x
     w = (1.0 - 2.0 / view.height * Y) * view.tan_y
     f, r, up = (jit.Array3f(*map(float, a)) for a in (view.forward, view.right, view.up))

@@ -12,7 +12,9 @@ The mapping (the physics conventions of README.md, side by side):
   ``fov_axis = "y"``, ``near_clip`` = phong.camera.near_clip, ``far_clip`` beyond the scene; an
   orthographic camera (half_height h): ``orthographic``, ``to_world = look_at(...) scale(h W/H, h W/H, 1)``
   (Mitsuba's sensor sees [-1, 1] x [-H/W, H/W] of its camera space);
-- width x height: ``hdrfilm``, ``rfilter = box``, ``pixel_format = rgb``, float32;
+- width x height: ``hdrfilm``, ``rfilter = box`` (a translated scene's camera may have a tent or
+  gaussian filter, and a shifted principal point: ``principal_point_offset_x`` / ``_y``),
+  ``pixel_format = rgb``, float32;
 - an object (any shape): ``mi.Mesh`` from phong.geometry's arrays, the very triangles and vertex
   normals; ``normals = "face"`` gives no vertex normals (Mitsuba shades with the geometric normal);
 - bsdf phong (kd, ks, alpha): the ``phong`` plugin (validation/mitsuba/bsdf.py), ``diffuse``,
@@ -295,10 +297,22 @@ def _far_clip(scene: Scene, geo) -> float:
 # --------------------------------------------------------------------------- the scene
 
 def _projection(c) -> dict:
-    """The sensor's type and field of view (module docstring)."""
+    """The sensor's type and field of view (module docstring), and a shifted principal point."""
     if c.ortho:
         return {"type": "orthographic"}
-    return {"type": "perspective", "fov": float(c.fov), "fov_axis": "y"}
+    shift = {f"principal_point_offset_{a}": float(v) for a, v in zip("xy", c.shift, strict=True)} if any(c.shift) \
+        else {}
+    return {"type": "perspective", "fov": float(c.fov), "fov_axis": "y", **shift}
+
+
+def _rfilter(c) -> dict:
+    """The film's reconstruction filter: the camera's (box unless a translated scene's says otherwise)."""
+    f = c.filter
+    if f.name == "tent":
+        return {"type": "tent", "radius": float(f.radius)}
+    if f.name == "gaussian":
+        return {"type": "gaussian", "stddev": float(f.stddev)}
+    return {"type": "box"}
 
 
 def _sensor_to_world(c, width, height) -> dict:
@@ -337,7 +351,7 @@ def scene_spec(scene: Scene, *, integrator: str | None = None, max_depth: int | 
             "near_clip": float(camera.near_clip(c)), "far_clip": _far_clip(scene, geo),
             "to_world": _sensor_to_world(c, width, height),
             "film": {"type": "hdrfilm", "width": int(width or c.width), "height": int(height or c.height),
-                     "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"},
+                     "rfilter": _rfilter(c), "pixel_format": "rgb", "component_format": "float32"},
             "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
         },
     }

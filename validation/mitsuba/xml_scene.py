@@ -25,8 +25,10 @@ ambient of its mean radiance (solid-angle weighted); an ``area`` emitter on a re
 that area light, on a sphere a sphere light, on any other shape a square of the shape's area at its
 centroid facing its mean normal. Sensor: ``perspective`` (its fov through Mitsuba's ``parse_fov``,
 every ``fov_axis``, ``focal_length``), ``thinlens`` (as a pinhole) and ``orthographic`` (the native
-orthographic camera: half extents |x axis| and |y axis| H / W of its to_world); film width and height; a box
-filter is the native box supersampling. What differs is one :class:`phong.scene.Approximation`
+orthographic camera: half extents |x axis| and |y axis| H / W of its to_world), a perspective
+``principal_point_offset`` as the native camera's shift; film width and height; a box, tent or
+gaussian filter (hdrfilm's default: gaussian, stddev 0.5) as the native film's (phong.film), any
+other as the box. What differs is one :class:`phong.scene.Approximation`
 {object, plugin, native, reason}; a plugin with no native counterpart at all is a SceneError naming
 the file, the element and the plugin, unless ``skip_unsupported`` (then it is left out, named).
 
@@ -59,6 +61,7 @@ from phong.scene import (
     Medium,
     MeshArrays,
     Object,
+    PixelFilter,
     PointLight,
     ReferenceSettings,
     RenderSettings,
@@ -314,8 +317,7 @@ class _Reader:
             if not 1 <= v <= MAX_IMAGE_SIZE:
                 self.error(film, key, f"expected 1 to {MAX_IMAGE_SIZE} pixels, got {v}")
         supersample = 1
-        if film is not None:
-            self.film(film)
+        pixel_filter = self.film(film) if film is not None else PixelFilter("gaussian")    # hdrfilm's default
         p = self.props(index)
         m = self.matrix(index)
         fov_y, half_height = (40.0, self.half_height(index, m, width / height)) if plugin == "orthographic" \
@@ -326,18 +328,23 @@ class _Reader:
         left = np.cross(up, forward)
         if np.dot(left, m[:3, 0]) < 0:
             self.note(index, "the mirror image", "a to_world that flips the image has no native counterpart")
-        for key in ("near_clip", "far_clip", "principal_point_offset_x", "principal_point_offset_y"):
+        for key in ("near_clip", "far_clip"):
             if (key in p):
                 self.number(index, key)
-                self.note(index, f"{key} ignored", "the native camera has its own clipping planes and a centred "
-                                                   "principal point")
+                self.note(index, f"{key} ignored", "the native camera has its own clipping planes")
+        shift = (0.0, 0.0)
+        if plugin == "perspective":
+            shift = tuple(self.number(index, f"principal_point_offset_{a}", 0.0) for a in "xy")
+            for a, v in zip("xy", shift, strict=True):
+                if abs(v) > 1e3:
+                    self.error(index, f"principal_point_offset_{a}", f"expected at most 1000 image sizes, got {v:g}")
         sampler = next((c for c in self.children(index) if str(self.state.nodes[c].type).endswith("Sampler")), None)
         spp = int(self.number(sampler, "sample_count", 4)) if sampler is not None else 4
         if not 1 <= spp <= MAX_SPP:
             self.error(sampler, "sample_count", f"expected 1 to {MAX_SPP}, got {spp}")
         camera = Camera(eye=_vec(eye), target=_vec(eye + forward / np.linalg.norm(forward)), up=_vec(up),
                         fov=fov_y, width=width, height=height, projection=plugin if plugin == "orthographic"
-                        else "perspective", half_height=half_height)
+                        else "perspective", half_height=half_height, shift=shift, filter=pixel_filter)
         return camera, RenderSettings(supersample=supersample), spp
 
     def fov(self, index: int, p, width: int, height: int) -> float:
@@ -369,11 +376,23 @@ class _Reader:
         if crop:        # the truth would be the crop, the native image the whole film: no pixel would match
             self.error(index, crop[0], "a crop window is not supported (the native renderer draws the whole film)")
         rf = next((c for c in self.children(index)), None)
-        if rf is not None and self.plugin(rf) != "box":
-            self.note(rf, "a box filter (k x k supersampling)", "the native renderer reconstructs with a box filter")
-        elif rf is None:
-            self.note(index, "a box filter (k x k supersampling)",
-                      "the film's default filter is gaussian; the native renderer reconstructs with a box filter")
+        if rf is None:
+            return PixelFilter("gaussian")              # the film's default: stddev 0.5
+        plugin = self.plugin(rf)
+        if plugin == "tent":
+            r = self.number(rf, "radius", 1.0)
+            if not 0 < r <= 16:
+                self.error(rf, "radius", f"expected (0, 16] pixels, got {r:g}")
+            return PixelFilter("tent", radius=r)
+        if plugin == "gaussian":
+            sd = self.number(rf, "stddev", 0.5)
+            if not 0 < sd <= 4:
+                self.error(rf, "stddev", f"expected (0, 4] pixels, got {sd:g}")
+            return PixelFilter("gaussian", stddev=sd)
+        if plugin != "box":
+            self.note(rf, "a box filter (k x k supersampling)", "the native film reconstructs with a box, tent or "
+                                                                "gaussian filter")
+        return PixelFilter("box")
 
     # ------------------------------------------------------------------ integrator
     def integrator(self, index: int | None, spp: int):

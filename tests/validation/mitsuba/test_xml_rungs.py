@@ -99,7 +99,7 @@ def test_each_derived_rung_agrees_with_the_toml_derived_rung(ladders):
 
 def test_a_change_only_in_the_sensor_carries_into_every_rung(ladders):
     """principal_point_offset_x = 1 / W: film pixel x sees what pixel x + 1 of the unshifted file
-    sees, in the truth and in every rung derived from it (the translation has no place for it)."""
+    sees, in the truth and in every rung derived from it."""
     plain, shifted = _mitsuba(ladders["xml"]), _mitsuba(ladders["shifted"])
     assert set(shifted) == set(plain)
     for rid, r in shifted.items():
@@ -107,8 +107,10 @@ def test_a_change_only_in_the_sensor_carries_into_every_rung(ladders):
         moved = dataclasses.replace(b, image=b.image[:, :-1], stderr=b.stderr[:, :-1])
         assert _agree(moved, dataclasses.replace(a, image=a.image[:, 1:], stderr=a.stderr[:, 1:])), rid
         assert not _agree(b, a), rid
-    notes = [x.native for x in ladders["shifted"].scene.approximations if x.plugin == "perspective"]
-    assert notes == ["principal_point_offset_x ignored"]
+    # and natively (the camera's shift): native Phong shading moves with it
+    assert ladders["shifted"].scene.camera.shift == (1 / W, 0.0) and ladders["shifted"].scene.approximations == ()
+    a, b = ladders["xml"].renders["native_phong"].image, ladders["shifted"].renders["native_phong"].image
+    assert np.abs(b[:, :-1] - a[:, 1:]).max() < 1e-3 * a.max() < np.abs(b - a).max()
 
 
 def _rung_scene(truth, scene, **kw):
