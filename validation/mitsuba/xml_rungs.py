@@ -129,10 +129,8 @@ def _replace_bsdf(state, chain: list[tuple[int, str]], bsdf: dict):
     _set(state, shape, key, value)
 
 
-def _spec(scene: Scene, name: str, materials: str) -> dict:
-    m = scene.material(name)
-    effects = phong_effects.infer(scene)
-    return mitsuba_scene.bsdf_spec(m, materials, effects.specular, effects)
+def _spec(scene: Scene, effects: phong_effects.Effects, name: str, materials: str) -> dict:
+    return mitsuba_scene.bsdf_spec(scene.material(name), materials, effects.specular, effects)
 
 
 def _check(scene: Scene, translation: Scene) -> bool:
@@ -160,7 +158,7 @@ def derive(truth: xml_truth.Truth, scene: Scene, integrator_name: str | None = N
     changes: dict = {}
     rung_materials = {o.name: o.material for o in scene.objects}
     file_materials = {o.name: o.material for o in translation.objects}
-    rung_effects = phong_effects.infer(scene)
+    rung_effects, file_effects = phong_effects.infer(scene), phong_effects.infer(translation)
     for i in range(len(state.nodes)):
         if _kind(state, i) != "Shape" or state.nodes[i].props.plugin_name() in ("shapegroup", "instance"):
             continue
@@ -172,7 +170,8 @@ def derive(truth: xml_truth.Truth, scene: Scene, integrator_name: str | None = N
         if element not in rung_materials or element not in file_materials:
             continue        # an emitting shape, or one the native side leaves out: the file's
         m = rung_materials[element]
-        want, have = _spec(scene, m, materials), _spec(translation, file_materials[element], "scene")
+        want = _spec(scene, rung_effects, m, materials)
+        have = _spec(translation, file_effects, file_materials[element], "scene")
         if want != have:
             chain = _bsdf_chain(state, i)
             if chain is not None:

@@ -32,7 +32,9 @@ other as the box. What differs is one :class:`phong.scene.Approximation`
 {object, plugin, native, reason}; a plugin with no native counterpart at all is a SceneError naming
 the file, the element and the plugin, unless ``skip_unsupported`` (then it is left out, named).
 
-The truth is the XML itself (validation.mitsuba.reference renders ``scene.source``).
+The truth is the XML itself (validation.mitsuba.reference renders ``scene.source``), and so are the
+ladder's other Mitsuba rungs, with only what each rung changes changed (validation.mitsuba.xml_rungs);
+this translation is what the native side draws.
 """
 from __future__ import annotations
 
