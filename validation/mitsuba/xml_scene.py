@@ -47,6 +47,7 @@ import mitsuba as mi
 import numpy as np
 
 from phong import geometry
+from phong.camera import NEAR_FRACTION
 from phong.conductors import CONDUCTORS
 from phong.scene import (
     DIELECTRICS,
@@ -330,10 +331,7 @@ class _Reader:
         left = np.cross(up, forward)
         if np.dot(left, m[:3, 0]) < 0:
             self.note(index, "the mirror image", "a to_world that flips the image has no native counterpart")
-        for key in ("near_clip", "far_clip"):
-            if (key in p):
-                self.number(index, key)
-                self.note(index, f"{key} ignored", "the native camera has its own clipping planes")
+        self.clip_planes(index, eye, forward / np.linalg.norm(forward))
         shift = (0.0, 0.0)
         if plugin == "perspective":
             shift = tuple(self.number(index, f"principal_point_offset_{a}", 0.0) for a in "xy")
@@ -348,6 +346,24 @@ class _Reader:
                         fov=fov_y, width=width, height=height, projection=plugin if plugin == "orthographic"
                         else "perspective", half_height=half_height, shift=shift, filter=pixel_filter)
         return camera, RenderSettings(supersample=supersample), spp
+
+    def clip_planes(self, index: int, eye: np.ndarray, forward: np.ndarray):
+        """The sensor's near_clip and far_clip, named where they cut the scene: where a vertex in front
+        of the camera lies nearer than the file's near plane or the native one (NEAR_FRACTION of the
+        translation's unit eye-target distance, phong.camera.near_clip), or beyond the far plane (the
+        native camera has none)."""
+        p = self.props(index)
+        z = np.concatenate([(o.arrays.positions - eye) @ forward for o in self.objects]) if self.objects \
+            else np.zeros(0)
+        z = z[z > 0]
+        for key in ("near_clip", "far_clip"):
+            if key not in p:
+                continue
+            v = self.number(index, key)
+            near = key == "near_clip"
+            if z.size and (z.min() < max(v, NEAR_FRACTION) if near else z.max() > v):
+                self.note(index, f"{key} ignored", "the native camera has its own clipping planes, and some of the "
+                                                   f"scene lies {'nearer' if near else 'beyond'} ({key} {v:g})")
 
     def fov(self, index: int, p, width: int, height: int) -> float:
         """A perspective sensor's vertical field of view in degrees, through Mitsuba's ``parse_fov``."""

@@ -67,7 +67,9 @@ def test_run_of_the_exported_xml_gives_the_toml_runs_verdicts_and_values(xml_run
     st = next(s for s in doc["scenes"] if s["name"] == "tiny-glossy")
     sx = next(s for s in doc["scenes"] if s["name"] == "tiny-glossy-xml")
     assert sx["source"]["format"] == "mitsuba-xml" and st["verdict"] == sx["verdict"]
-    assert [a["plugin"] for a in sx["approximations"]] == ["perspective", "perspective"]     # its clip planes
+    # its clip planes are named only where they cut the scene (tests/validation/mitsuba/test_xml_film.py);
+    # the exported ones, the harness's own near plane and one far beyond, cut nothing
+    assert [a["plugin"] for a in sx["approximations"]] == []
     rungs = {r["id"]: r for r in sx["ladder"]}
     assert {r["id"] for r in st["ladder"]} == set(rungs)
     for r in st["ladder"]:

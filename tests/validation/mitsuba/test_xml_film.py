@@ -1,7 +1,8 @@
 """A Mitsuba XML scene's film filter and principal point, drawn natively (phong/film.py, the
 camera's shift): native Phong shading of a lit diffuse wall (one convex object, no shadows: the
 agreement test must pass) agrees with the file's own render for a gaussian filter, a wide tent
-and a shifted principal point, where the centred box-filtered native image does not."""
+and a shifted principal point, where the centred box-filtered native image does not. The clip
+planes, which the native camera does not have, are named only where they cut the scene."""
 import dataclasses
 
 import pytest
@@ -60,3 +61,13 @@ def test_the_other_filters_are_named_and_the_default_is_gaussian(tmp_path):
     assert [(a.plugin, a.native) for a in s.approximations] == [("mitchell", "a box filter (k x k supersampling)")]
     s = xml_scene.load_xml(write(tmp_path, "d.xml", wall("")))
     assert s.camera.filter == PixelFilter("gaussian", stddev=0.5) and s.approximations == ()
+
+
+@pytest.mark.parametrize("clip, named", [
+    ('<float name="near_clip" value="0.5"/><float name="far_clip" value="100"/>', []),
+    ('<float name="near_clip" value="5"/>', ["near_clip ignored"]),         # the wall lies 4.8 to 5.4 m ahead
+    ('<float name="far_clip" value="5.2"/>', ["far_clip ignored"]),         # its corners lie beyond
+])
+def test_the_clip_planes_are_named_where_they_cut_the_scene(tmp_path, clip, named):
+    s = xml_scene.load_xml(write(tmp_path, "c.xml", wall('<rfilter type="box"/>', clip)))
+    assert [a.native for a in s.approximations] == named
