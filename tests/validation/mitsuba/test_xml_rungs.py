@@ -154,3 +154,39 @@ def test_every_rung_keeps_the_files_filter_sensor_wrappers_and_environment(tmp_p
     assert len(rungs["direct"][0].emitters()) == len(reference.emitters()) == 2
     with pytest.raises(MitsubaSceneError, match="keeps the file's sensor"):
         xml_rungs.derive(truth, dataclasses.replace(s, camera=dataclasses.replace(s.camera, fov=10.0)))
+
+
+def test_grouped_blended_principled_and_emitting_shapes(tmp_path):
+    """A shapegroup's shape has its BSDF swapped inside the group (both instances draw it), a
+    blendbsdf and a principled BSDF are swapped whole, an emitting shape keeps the file's BSDF, and
+    removing the lights takes the area emitter off its shape, which stays."""
+    from tests.validation.mitsuba.xml_scenes import small_scene
+    from validation.mitsuba.reference import render_reference
+    f = write(tmp_path, "grp.xml", small_scene("""
+    <shape type="shapegroup" id="grp">
+        <shape type="sphere" id="pip"><float name="radius" value="0.2"/>
+            <bsdf type="blendbsdf"><float name="weight" value="0.3"/><bsdf type="diffuse"/>
+                <bsdf type="roughconductor"/></bsdf>
+        </shape>
+    </shape>
+    <shape type="instance"><ref id="grp"/><transform name="to_world"><translate x="-1" y="0.3"/></transform></shape>
+    <shape type="instance"><ref id="grp"/><transform name="to_world"><translate x="1" y="0.3"/></transform></shape>
+    <shape type="sphere" id="plum"><point name="center" x="0" y="1.4" z="0"/><float name="radius" value="0.2"/>
+        <bsdf type="principled"><rgb name="base_color" value="0.8, 0.2, 0.1"/></bsdf></shape>
+    <shape type="rectangle" id="panel">
+        <transform name="to_world"><rotate x="1" angle="90"/><translate y="2.5"/></transform>
+        <emitter type="area"><rgb name="radiance" value="2"/></emitter></shape>"""))
+    s = xml_scene.load_xml(f)
+    p = render_reference(s, spp=4, cache=False, integrator="direct", materials="phong")   # the rung, rendered
+    assert np.isfinite(p.mean).all() and p.mean.max() > 0
+    truth = xml_truth.Truth(s)
+    phong = xml_rungs.derive(truth, s, "direct", materials="phong")
+    assert {e.split(" ")[0] for e in phong.changes["bsdf"]} == {"shape[id=ball]", "shape[id=floor]",
+                                                               "shape[id=pip]", "shape[id=plum]"}
+    mscene, _ = truth.load(phong)
+    kinds = {sh.id(): type(sh.bsdf()).__name__ for sh in mscene.shapes()}
+    assert kinds["plum"] == kinds["ball"] == "PhongBSDF" and kinds["panel"] != "PhongBSDF"
+    dark = xml_rungs.derive(truth, dataclasses.replace(s, lights=()), "direct")
+    assert sorted(e.split(" ")[0] for e in dark.changes["emitters removed"]) == ["emitter[1]", "emitter[id=lamp]"]
+    mscene, _ = truth.load(dark)
+    assert mscene.emitters() == [] and "panel" in {sh.id() for sh in mscene.shapes()}
