@@ -25,12 +25,16 @@ ambient of its mean radiance (solid-angle weighted); an ``area`` emitter on a re
 that area light, on a sphere a sphere light, on any other shape a square of the shape's area at its
 centroid facing its mean normal. Sensor: ``perspective`` (its fov through Mitsuba's ``parse_fov``,
 every ``fov_axis``, ``focal_length``), ``thinlens`` (as a pinhole) and ``orthographic`` (the native
-orthographic camera: half extents |x axis| and |y axis| H / W of its to_world); film width and height; a box
-filter is the native box supersampling. What differs is one :class:`phong.scene.Approximation`
+orthographic camera: half extents |x axis| and |y axis| H / W of its to_world), a perspective
+``principal_point_offset`` as the native camera's shift; film width and height; a box, tent or
+gaussian filter (hdrfilm's default: gaussian, stddev 0.5) as the native film's (phong.film), any
+other as the box. What differs is one :class:`phong.scene.Approximation`
 {object, plugin, native, reason}; a plugin with no native counterpart at all is a SceneError naming
 the file, the element and the plugin, unless ``skip_unsupported`` (then it is left out, named).
 
-The truth is the XML itself (validation.mitsuba.reference renders ``scene.source``).
+The truth is the XML itself (validation.mitsuba.reference renders ``scene.source``), and so are the
+ladder's other Mitsuba rungs, with only what each rung changes changed (validation.mitsuba.xml_rungs);
+this translation is what the native side draws.
 """
 from __future__ import annotations
 
@@ -43,6 +47,7 @@ import mitsuba as mi
 import numpy as np
 
 from phong import geometry
+from phong.camera import NEAR_FRACTION
 from phong.conductors import CONDUCTORS
 from phong.scene import (
     DIELECTRICS,
@@ -59,6 +64,7 @@ from phong.scene import (
     Medium,
     MeshArrays,
     Object,
+    PixelFilter,
     PointLight,
     ReferenceSettings,
     RenderSettings,
@@ -70,7 +76,7 @@ from phong.scene import (
 )
 from validation.mitsuba import variant as mitsuba_variant
 
-__all__ = ["load_xml", "parse", "DELTA_ALPHA", "FORMAT"]
+__all__ = ["load_xml", "parse", "namer", "DELTA_ALPHA", "FORMAT", "WRAPPERS"]
 
 FORMAT = "mitsuba-xml"
 #: the roughness that stands in for a delta (smooth) lobe: a Phong exponent of 2 / a^2 - 2 = 19998
@@ -314,8 +320,7 @@ class _Reader:
             if not 1 <= v <= MAX_IMAGE_SIZE:
                 self.error(film, key, f"expected 1 to {MAX_IMAGE_SIZE} pixels, got {v}")
         supersample = 1
-        if film is not None:
-            self.film(film)
+        pixel_filter = self.film(film) if film is not None else PixelFilter("gaussian")    # hdrfilm's default
         p = self.props(index)
         m = self.matrix(index)
         fov_y, half_height = (40.0, self.half_height(index, m, width / height)) if plugin == "orthographic" \
@@ -326,19 +331,39 @@ class _Reader:
         left = np.cross(up, forward)
         if np.dot(left, m[:3, 0]) < 0:
             self.note(index, "the mirror image", "a to_world that flips the image has no native counterpart")
-        for key in ("near_clip", "far_clip", "principal_point_offset_x", "principal_point_offset_y"):
-            if (key in p):
-                self.number(index, key)
-                self.note(index, f"{key} ignored", "the native camera has its own clipping planes and a centred "
-                                                   "principal point")
+        self.clip_planes(index, eye, forward / np.linalg.norm(forward))
+        shift = (0.0, 0.0)
+        if plugin == "perspective":
+            shift = tuple(self.number(index, f"principal_point_offset_{a}", 0.0) for a in "xy")
+            for a, v in zip("xy", shift, strict=True):
+                if abs(v) > 1e3:
+                    self.error(index, f"principal_point_offset_{a}", f"expected at most 1000 image sizes, got {v:g}")
         sampler = next((c for c in self.children(index) if str(self.state.nodes[c].type).endswith("Sampler")), None)
         spp = int(self.number(sampler, "sample_count", 4)) if sampler is not None else 4
         if not 1 <= spp <= MAX_SPP:
             self.error(sampler, "sample_count", f"expected 1 to {MAX_SPP}, got {spp}")
         camera = Camera(eye=_vec(eye), target=_vec(eye + forward / np.linalg.norm(forward)), up=_vec(up),
                         fov=fov_y, width=width, height=height, projection=plugin if plugin == "orthographic"
-                        else "perspective", half_height=half_height)
+                        else "perspective", half_height=half_height, shift=shift, filter=pixel_filter)
         return camera, RenderSettings(supersample=supersample), spp
+
+    def clip_planes(self, index: int, eye: np.ndarray, forward: np.ndarray):
+        """The sensor's near_clip and far_clip, named where they cut the scene: where a vertex in front
+        of the camera lies nearer than the file's near plane or the native one (NEAR_FRACTION of the
+        translation's unit eye-target distance, phong.camera.near_clip), or beyond the far plane (the
+        native camera has none)."""
+        p = self.props(index)
+        z = np.concatenate([(o.arrays.positions - eye) @ forward for o in self.objects]) if self.objects \
+            else np.zeros(0)
+        z = z[z > 0]
+        for key in ("near_clip", "far_clip"):
+            if key not in p:
+                continue
+            v = self.number(index, key)
+            near = key == "near_clip"
+            if z.size and (z.min() < max(v, NEAR_FRACTION) if near else z.max() > v):
+                self.note(index, f"{key} ignored", "the native camera has its own clipping planes, and some of the "
+                                                   f"scene lies {'nearer' if near else 'beyond'} ({key} {v:g})")
 
     def fov(self, index: int, p, width: int, height: int) -> float:
         """A perspective sensor's vertical field of view in degrees, through Mitsuba's ``parse_fov``."""
@@ -369,11 +394,23 @@ class _Reader:
         if crop:        # the truth would be the crop, the native image the whole film: no pixel would match
             self.error(index, crop[0], "a crop window is not supported (the native renderer draws the whole film)")
         rf = next((c for c in self.children(index)), None)
-        if rf is not None and self.plugin(rf) != "box":
-            self.note(rf, "a box filter (k x k supersampling)", "the native renderer reconstructs with a box filter")
-        elif rf is None:
-            self.note(index, "a box filter (k x k supersampling)",
-                      "the film's default filter is gaussian; the native renderer reconstructs with a box filter")
+        if rf is None:
+            return PixelFilter("gaussian")              # the film's default: stddev 0.5
+        plugin = self.plugin(rf)
+        if plugin == "tent":
+            r = self.number(rf, "radius", 1.0)
+            if not 0 < r <= 16:
+                self.error(rf, "radius", f"expected (0, 16] pixels, got {r:g}")
+            return PixelFilter("tent", radius=r)
+        if plugin == "gaussian":
+            sd = self.number(rf, "stddev", 0.5)
+            if not 0 < sd <= 4:
+                self.error(rf, "stddev", f"expected (0, 4] pixels, got {sd:g}")
+            return PixelFilter("gaussian", stddev=sd)
+        if plugin != "box":
+            self.note(rf, "a box filter (k x k supersampling)", "the native film reconstructs with a box, tent or "
+                                                                "gaussian filter")
+        return PixelFilter("box")
 
     # ------------------------------------------------------------------ integrator
     def integrator(self, index: int | None, spp: int):
@@ -391,11 +428,10 @@ class _Reader:
             depth = int(self.number(index, "max_depth", -1))
             indirect = depth == -1 or depth > 2
             name = "volpath" if plugin.startswith(("vol", "prbvol")) else "path"
-            if plugin not in ("path", "volpath"):
-                self.note(index, f"{name} for the derived rungs", "its nearest integrator of the harness")
             return (ReferenceSettings(spp=max(2, spp), integrator=name, max_depth=depth if depth != 0 else 1),
                     EffectOverrides(indirect=indirect))
-        self.note(index, "path for the derived rungs", "the harness derives its rungs from direct, path or volpath")
+        self.note(index, "indirect light assumed", "an integrator the harness does not know: the rungs before step 2 "
+                                                   "keep it, step 2 on render direct light")
         return ReferenceSettings(spp=max(2, spp), integrator="path"), EffectOverrides()
 
     # ------------------------------------------------------------------ shapes
@@ -784,6 +820,12 @@ def _line(f: Path, offset: int) -> int:
         return f.read_bytes()[:max(0, int(offset))].count(b"\n") + 1
     except OSError:
         return 0
+
+
+def namer(path, state):
+    """The name of each node of a parse of ``path``, as the translation names its elements
+    (``shape[id=teapot] (simple.xml:23)``): a function of the node's index."""
+    return _Reader(Path(path), state, True).name
 
 
 def config(strict: bool = True):
