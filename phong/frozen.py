@@ -5,15 +5,17 @@ a kernel (from the kernel cache) runs. That is a fixed cost of a frame, about as
 96 x 96 frame's kernels. ``dr.freeze`` records a function's kernels on its first call and, on a
 call with compatible inputs, launches them again without tracing.
 
-A frozen function's inputs are every Dr.Jit array it reads, and Dr.Jit visits them on every
-call; visiting a Renderer's whole uploaded scene (dataclasses of lights, shadow maps, materials)
-costs more than tracing a small pass. So a :class:`FrozenPass` hands Dr.Jit only a flat tuple of
-the arrays: the structure around them (dataclasses, lists, tuples, dicts and the plain Python
-values in them: the camera, the lights, the settings) is fixed when the pass is made and rebuilt
-around the arrays only while it records. The arrays of the fixed part (``static``: the uploaded
-scene) are collected once; those of the per-frame part (``dynamic``: the visibility keys, the
-wide triangles) every frame, and their structure (the length of each list) is part of the key
-under which Dr.Jit keeps a recording: a change records again, never replays the wrong kernels.
+A frozen function's inputs are every Dr.Jit array it reads (a texture's tensor included: a
+``Texture2f`` is handed over whole, Dr.Jit visits it, and a lookup replays on the texels given; one
+it was not handed cannot be recorded), and Dr.Jit visits them on every call; visiting a Renderer's
+whole uploaded scene (dataclasses of lights, shadow maps, materials) costs more than tracing a small
+pass. So a :class:`FrozenPass` hands Dr.Jit only a flat tuple of the arrays: the structure around
+them (dataclasses, lists, tuples, dicts and the plain Python values in them: the camera, the lights,
+the settings) is fixed when the pass is made and rebuilt around the arrays only while it records.
+The arrays of the fixed part (``static``: the uploaded scene) are collected once; those of the
+per-frame part (``dynamic``: the visibility keys, the wide triangles) every frame, and their
+structure (the length of each list) is part of the key under which Dr.Jit keeps a recording: a
+change records again, never replays the wrong kernels.
 
 The Renderer keys its passes by shading, model, supersampling, size and what raster found
 (whether anything was walked); new shadow maps (new arrays in ``static``) go to a pass through
@@ -30,15 +32,22 @@ import drjit as dr
 import numpy as np
 
 
+def leaf(x) -> bool:
+    """Whether ``x`` is one input of a frozen pass: a Dr.Jit array or a Dr.Jit texture (which
+    Dr.Jit visits itself: its tensor is an input, so a lookup replays on the texels given)."""
+    return dr.is_array_v(x) or bool(getattr(type(x), "IsTexture", False))
+
+
 def arrays(tree) -> list:
-    """The Dr.Jit arrays of ``tree`` (dataclasses, lists, tuples, dicts), in a fixed order."""
+    """The Dr.Jit arrays (and textures, :func:`leaf`) of ``tree`` (dataclasses, lists, tuples,
+    dicts), in a fixed order."""
     out = []
     _collect(tree, out)
     return out
 
 
 def _collect(x, out):
-    if dr.is_array_v(x):
+    if leaf(x):
         out.append(x)
     elif isinstance(x, (list, tuple)):
         for v in x:
@@ -54,7 +63,7 @@ def _collect(x, out):
 def rebuild(tree, leaves):
     """``tree`` with its Dr.Jit arrays replaced, in :func:`arrays`'s order, from the iterator
     ``leaves``; what holds no array is kept as it is."""
-    if dr.is_array_v(tree):
+    if leaf(tree):
         return next(leaves)
     if isinstance(tree, (list, tuple)):
         return type(tree)(rebuild(v, leaves) for v in tree)
@@ -135,7 +144,7 @@ class FrozenPass:
 def _shape(x):
     """The structure of ``x`` as plain values (the lengths of its lists, its numbers; no Dr.Jit
     arrays): a change in it makes Dr.Jit record the pass again."""
-    if dr.is_array_v(x):
+    if leaf(x):
         return 0
     if isinstance(x, np.ndarray):
         return (x.shape, x.tobytes())

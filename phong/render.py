@@ -234,10 +234,7 @@ class Renderer:
             found = found if found.refresh(self._device(model)) else None
         if found is None:
             fn = pixel_pass(self.jit, self._view(k, width, height), k, method, model, walked, form)
-            # a textured scene's pass is traced: Dr.Jit cannot record a texture lookup's kernels
-            # (RecordThreadState: "this function cannot be recorded"), so it is never frozen
-            dev = self._device(model)
-            found = self._passes[key] = frozen.FrozenPass(fn, dev, self.freeze and not dev.textures)
+            found = self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
         found.maps = self._maps_built
         return found
 

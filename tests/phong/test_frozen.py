@@ -148,3 +148,62 @@ def test_a_pass_over_given_arrays_replays_with_new_values():
     assert p([Float(1.0, 1.0), Float(0.5, 0.5)]).numpy().tolist() == [2.5, 3.5]
     assert p([Float(4.0, 5.0), Float(1.0, 2.0)]).numpy().tolist() == [9.0, 17.0]
     assert p.recordings == 1
+
+
+def _texture_png(path, seed, size=8):
+    """A size x size RGB image of random texels (every bilinear weight shows)."""
+    from PIL import Image
+    Image.fromarray(np.random.default_rng(seed).integers(0, 256, (size, size, 3), dtype=np.uint8)).save(path)
+    return path
+
+
+def test_textured_scenes_are_frozen_and_the_same_to_the_bit(tmp_path):
+    """A textured scene's pixel pass is frozen like any other (the textures are inputs of the
+    recording): two materials, the diffuse slot of one and the specular slot of the other
+    textured, bilinear and nearest, repeat and mirror, a UV-mapped sphere over a quad, shadows;
+    every shading, two models: a frozen Renderer's first and next frames, an unfrozen one's and
+    a fresh frozen one's give the same bits, each pass recorded once."""
+    _texture_png(tmp_path / "a.png", 1)
+    _texture_png(tmp_path / "b.png", 2, size=5)
+    doc = scene_doc(
+        camera=camera_at((0, 1.5, 4), target=(0, 0, 0), fov=40, size=32),
+        materials=[{"name": "m", "bsdf": "phong", "diffuse": {"texture": "a.png"}, "specular": 0.3,
+                    "exponent": 20},
+                   {"name": "floor", "bsdf": "phong", "diffuse": 0.4,
+                    "specular": {"texture": "b.png", "filter": "nearest", "wrap": "mirror"}, "exponent": 8}],
+        objects=[sphere(subdivisions=2), plane("floor", center=(0, -1, 0), normal=(0, 1, 0), size=(6, 6))],
+        lights=[{"type": "point", "position": [1, 3, 2], "intensity": 9}])
+    scene = phong.parse_scene(doc, tmp_path / "scene.toml")
+    warm, cold = phong.Renderer(scene, freeze=True), phong.Renderer(scene, freeze=False)
+    assert len(warm.dev.textures) == 2 and warm.effects.shadows
+    for model in MODELS:
+        for shading in ("flat", "gouraud", "phong"):
+            reference = cold.render(shading, model).image
+            for i, f in enumerate(warm.render(shading, model) for _ in range(3)):
+                assert np.array_equal(f.image, reference), (model, shading, i)
+            assert np.isfinite(reference).all() and reference.max() > 0
+    assert len(warm._passes) == 6 and all(p.recordings == 1 for p in warm._passes.values())
+    fresh = phong.Renderer(scene, freeze=True).render("phong", "classic").image
+    assert np.array_equal(fresh, cold.render("phong", "classic").image)
+
+
+def test_a_frozen_pass_reads_the_texels_it_is_given():
+    """A texture handed to a FrozenPass is an input of its recording: the replay with another
+    texture of the same shape (refresh) looks up the new texels, not the recorded ones."""
+    from drjit.llvm import Array2f, TensorXf, Texture2f
+
+    def texture(value):
+        t = np.full((4, 4, 3), value, dtype=np.float32)
+        t[1, 2] = 2 * value
+        return Texture2f(TensorXf(t), use_accel=False, filter_mode=dr.FilterMode.Linear)
+
+    def fn(static, uv):
+        return static["t"].eval(uv)[0]
+
+    uv = Array2f(dr.llvm.Float(0.625, 0.125), dr.llvm.Float(0.375, 0.125))   # texel (row 1, col 2), (0, 0)
+    p = frozen.FrozenPass(fn, {"t": texture(1.0)}, freeze=True)
+    assert p(uv).numpy().tolist() == [2.0, 1.0]
+    assert p(uv).numpy().tolist() == [2.0, 1.0]
+    assert p.refresh({"t": texture(3.0)})
+    assert p(uv).numpy().tolist() == [6.0, 3.0]
+    assert p.recordings == 1
