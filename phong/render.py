@@ -91,9 +91,9 @@ class DeviceScene:
     alpha_shared: float | None = None   # the one exponent of every object with ks > 0, or None
     bounds: tuple = ()           # (lo, hi): the eye-relative bounding box, numpy (shadow maps)
     planes: shading.Planes | None = None   # per triangle: what a sample's barycentrics and normal need
-    uv: object = None            # Array2f per vertex, when a material is textured
+    uv: object = None            # Float, shading.UV_RECORD per triangle: its corners' uv, when a material is textured
     textures: tuple = ()         # Dr.Jit Texture2f of each distinct texture (phong.textures.device_texture)
-    texture_index: dict | None = None   # slot ("diffuse", "specular", "ambient") -> UInt32 per object, ~0: none
+    texture_index: dict | None = None   # slot ("diffuse", ...) -> UInt32 per object (~0: none); textured slots only
 
 
 @dataclass
@@ -129,8 +129,9 @@ def _shared_exponent(params) -> float | None:
 
 
 def _texture_arrays(jit, scene: Scene, geo: geometry.SceneGeometry) -> dict:
-    """The DeviceScene fields of the textures: per-vertex uv, each distinct texture on the device,
-    and each object's texture per slot."""
+    """The DeviceScene fields of the textures: each triangle's corner uv (one packet a triangle,
+    shading.UV_RECORD floats), each distinct texture on the device, and each object's texture per
+    slot, for the slots some object textures (a slot no object textures multiplies by 1: left out)."""
     if geo.uv is None:
         return {}
     maps, index = [], {slot: [] for slot in textures.SLOTS}
@@ -139,10 +140,13 @@ def _texture_arrays(jit, scene: Scene, geo: geometry.SceneGeometry) -> dict:
             if t is not None and t not in maps:
                 maps.append(t)
             index[slot].append(maps.index(t) if t is not None else 0xFFFF_FFFF)
-    uv = np.ascontiguousarray(geo.uv, dtype=np.float32)
-    return dict(uv=jit.Array2f(jit.Float(uv[:, 0]), jit.Float(uv[:, 1])),
+    corners = np.asarray(geo.uv, dtype=np.float32)[geo.faces].reshape(-1, 6)
+    record = np.zeros((corners.shape[0], shading.UV_RECORD), dtype=np.float32)
+    record[:, :6] = corners
+    return dict(uv=jit.Float(record.ravel()),
                 textures=tuple(textures.device_texture(jit, t) for t in maps),
-                texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()})
+                texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()
+                               if any(x != 0xFFFF_FFFF for x in i)})
 
 
 def _upload(jit, scene: Scene, geo: geometry.SceneGeometry, enabled: effects.Effects, params: dict,

@@ -95,6 +95,7 @@ def sample_origins(jit, view, k: int):
 
 RECORD = 16    # floats per triangle in Planes.record: N (3), U (3), V (3), c, ng (3), n0 (3)
 NORMALS = 8    # floats per triangle in Planes.normals: n1 (3), n2 (3), 0, 0
+UV_RECORD = 8  # floats per triangle in a textured scene's uv record: uv0, uv1, uv2, 0, 0
 
 
 @dataclass(frozen=True)
@@ -227,8 +228,10 @@ class Surface:
 
     @functools.cached_property
     def uv(self):
-        """The texture coordinates at the sample: the vertices' uv by its (perspective-correct) barycentrics."""
-        c = [dr.gather(self.jit.Array2f, self.dev.uv, i, self.valid) for i in self.idx]
+        """The texture coordinates at the sample: the vertices' uv by its (perspective-correct)
+        barycentrics, the three corners' uv one packet a triangle (a select for a wide one's)."""
+        g = self.at_triangle(self.jit.module.ArrayXf, self.dev.uv, shape=UV_RECORD)
+        c = [self.jit.Array2f(g[2 * j], g[2 * j + 1]) for j in range(3)]
         lam = self.lam
         return c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
 
@@ -406,11 +409,13 @@ def textured(jit, dev, surf: Surface, terms: Terms) -> Terms:
         return terms
     uv, obj = surf.uv, surf.obj
 
-    def texel(slot):
+    def texel(term, slot):   # a slot that no object textures is T = 1: the term as it is, to the bit
+        if slot not in dev.texture_index:
+            return term
         index = dr.gather(jit.UInt32, dev.texture_index[slot], obj, surf.valid)
-        return textures.lookup(jit, dev.textures, index, uv, surf.valid)
-    return Terms(terms.ambient * texel("ambient"), terms.diffuse * texel("diffuse"),
-                 terms.specular * texel("specular"), terms.n_dot_s, terms.shadow)
+        return term * textures.lookup(jit, dev.textures, index, uv, surf.valid)
+    return Terms(texel(terms.ambient, "ambient"), texel(terms.diffuse, "diffuse"),
+                 texel(terms.specular, "specular"), terms.n_dot_s, terms.shadow)
 
 
 def flat(jit, surf: Surface, triangle_terms: Terms) -> Terms:

@@ -148,3 +148,33 @@ def test_mesh_file_uv_flipped_to_the_top_left_convention(tmp_path):
     at = {tuple(p): tuple(uv) for p, uv in zip(m.positions.round(6), m.uv.round(6), strict=True)}
     assert at[(0.0, 0.0, 0.0)] == (0.0, 1.0) and at[(1.0, 0.0, 0.0)] == (1.0, 1.0)
     assert at[(0.0, 1.0, 0.0)] == (0.25, 0.0)
+
+
+def test_the_uv_record_gives_the_vertices_uv_interpolated_to_the_bit(tmp_path):
+    """Each triangle's corner uv ride in one packet (shading.UV_RECORD floats): at every sample of
+    a frame (a UV-mapped sphere, walked, over a wide quad, tested per sample) the uv are to the bit
+    the three vertices' own uv, gathered one by one, weighted by the sample's barycentrics."""
+    import drjit as dr
+
+    from phong import raster, shading
+    quadrant_png(tmp_path / "quad.png")
+    doc = quad_doc({"texture": "quad.png"}, size=24)
+    doc["object"] = [{"shape": "sphere", "material": "m", "radius": 0.6, "subdivisions": 2},
+                     {"shape": "plane", "material": "m", "normal": [0, 0, 1], "size": [3, 3], "center": [0, 0, -1]}]
+    scene = phong.parse_scene(doc, tmp_path / "scene.toml")
+    r = phong.Renderer(scene, freeze=False)
+    jit, dev, view = r.jit, r.dev, r._view(1, None, None)
+    vis = raster.rasterize(jit, view, 1, dev.positions, dev.faces, r._cull_mask(view))
+    assert vis.wide and vis.walked
+    surf = shading.Surface(jit, dev, vis.keys, shading.sample_rays(jit, view, 1, unit=False), vis.wide, vis.walked)
+    vertex_uv = np.asarray(r.geometry.uv, dtype=np.float32)
+    per_vertex = jit.Array2f(jit.Float(vertex_uv[:, 0]), jit.Float(vertex_uv[:, 1]))
+    c = [dr.gather(jit.Array2f, per_vertex, i, surf.valid) for i in surf.idx]
+    lam = surf.lam
+    expected = c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
+    got = surf.uv
+    valid = np.asarray(surf.valid)
+    assert valid.mean() > 0.9
+    for k in range(2):
+        assert np.array_equal(np.asarray(got[k])[valid], np.asarray(expected[k])[valid])
+    assert set(dev.texture_index) == {"diffuse", "ambient"}     # ka follows kd; no specular texture
