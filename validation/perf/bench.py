@@ -44,7 +44,14 @@ Beside the two renderers, in the same run:
   bytes copied per second, each read once and written once), and per case the time moving the
   frame's bytes once would take, ``floor = W H (12 + 8) bytes / bandwidth`` (the float RGB image
   and one 8-byte visibility key per pixel; llvmpipe's RGBA32F colour and 32-bit depth are 20
-  bytes a pixel too), with native's ratio to it;
+  bytes a pixel too), with native's ratio to it, and the floor target: that ratio at or below
+  FLOOR_TARGET (5) in every case of 1024 x 1024 pixels or more (``floor_min_pixels``; below, the
+  fixed cost rules), with each case above it and the passes its time goes to;
+- textured cases: ``quad-tex2048`` (the quad with a 2048 x 2048 RGB texture as its diffuse colour,
+  bilinear, repeat) and ``icosphere-6-tex1024`` (the 81,920-triangle icosphere, UV-mapped by
+  longitude / latitude, a 1024 x 1024 texture): native's Dr.Jit ``Texture2f`` against a GLSL
+  ``sampler2D`` with GL_LINEAR over the same float32 texels, the diffuse term times the texel on
+  both sides (phong.shading.textured), images compared as the other cases';
 - sizes: the cases at 96 x 96, 256 x 256, 1024 x 1024 and 3840 x 2160 (``sizes``), each with its
   ratio; the scaling tables and the memory case at ``size`` (1024);
 - the fixed cost of a frame, per size and shading: both sides drawing the EMPTY frame (the quad
@@ -69,6 +76,7 @@ Without moderngl, EGL or llvmpipe the command says what to install and exits 2.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import gc
 import os
 import platform
@@ -83,12 +91,13 @@ import colour
 import drjit as dr
 import numpy as np
 import trimesh
+from PIL import Image
 from rich.console import Console
 from rich.table import Table
 from scipy.optimize import least_squares
 
 import phong
-from phong import geometry
+from phong import geometry, textures
 from phong.scene import Ambient, Camera, Material, Object, PointLight, RenderSettings, Scene
 from validation.machine import cpu_name
 from validation.perf.llvmpipe import Llvmpipe
@@ -101,6 +110,7 @@ TARGET_RATIO = 0.5             # native / llvmpipe, every case
 FIRST_FRAME_LIMIT_S = 0.5      # Renderer(scene) + first frame, warm kernel cache, every suite scene
 MEMORY_LIMIT_MIB = 2048        # process peak RSS of the memory case
 FRAME_BYTES_PER_PIXEL = 12 + 8  # float RGB + one 8-byte visibility key
+FLOOR_TARGET = 5.0             # native / memory floor, every case
 
 
 @dataclass(frozen=True)
@@ -111,7 +121,7 @@ class BenchSettings:
     frames: int = 20
     warmup: int = 3
     pause: float = 0.02      # seconds of idle before every frame (see Bench.case)
-    meshes: tuple = ("icosphere-5", "icosphere-6", "icosphere-7", "quad")
+    meshes: tuple = ("icosphere-5", "icosphere-6", "icosphere-7", "quad", "quad-tex2048", "icosphere-6-tex1024")
     scaling_sizes: tuple = (256, 362, 512, 724, 1024, 1448, 2048)       # at scaling_fixed_mesh
     scaling_fixed_mesh: str = "icosphere-6"
     scaling_meshes: tuple = ("icosphere-4", "icosphere-5", "icosphere-6", "icosphere-7", "icosphere-8")
@@ -124,15 +134,16 @@ class BenchSettings:
     bandwidth_mib: int = 512          # the numpy copy that measures the memory bandwidth
     freeze_meshes: tuple = ("empty", "quad")   # frozen against traced pixel passes, at every size
     user_mesh: str | None = "icosphere-7"      # the user's path: this icosphere from a shuffled PLY file
+    floor_min_pixels: int = 1024 * 1024        # the floor target judges the cases of at least these pixels
 
 
 FULL = BenchSettings()
 QUICK = BenchSettings(size=96, sizes=((96, 96),), frames=3, warmup=1, pause=0.002,
-                 meshes=("icosphere-2", "icosphere-3", "quad"),
+                 meshes=("icosphere-2", "icosphere-3", "quad", "quad-tex256", "icosphere-3-tex64"),
                  scaling_sizes=(32, 48, 64, 96, 128), scaling_fixed_mesh="icosphere-3",
                  scaling_meshes=("icosphere-0", "icosphere-1", "icosphere-2", "icosphere-3", "icosphere-4"),
                  quick=True, suite=("sphere-point.toml", "mesh-knot.toml"), memory_mesh="icosphere-4",
-                 user_mesh="icosphere-3",
+                 user_mesh="icosphere-3", floor_min_pixels=0,
                  bandwidth_mib=64)
 
 
@@ -140,34 +151,76 @@ QUICK = BenchSettings(size=96, sizes=((96, 96),), frames=3, warmup=1, pause=0.00
 # --------------------------------------------------------------------------- the scenes
 
 EMPTY = "empty"   # the fixed cost's frame: the quad behind the camera, nothing on screen
+TEXTURED = "-tex"   # "quad-tex2048": the mesh with its diffuse colour a 2048 x 2048 RGB texture, bilinear
+
+
+def texture_of(mesh: str) -> tuple[str, int | None]:
+    """(the mesh, the side of its texture in texels or None): "icosphere-6-tex1024" ->
+    ("icosphere-6", 1024)."""
+    base, sep, side = mesh.rpartition(TEXTURED)
+    if sep and side.isdigit() and int(side) > 0:
+        return base, int(side)
+    return mesh, None
 
 
 def mesh_triangles(mesh: str) -> int:
+    mesh = texture_of(mesh)[0]
     if mesh in ("quad", EMPTY):
         return 2
     return 20 * 4 ** subdivisions_of(mesh)
 
 
 def subdivisions_of(mesh: str) -> int:
-    name, _, s = mesh.partition("-")
+    name, _, s = texture_of(mesh)[0].partition("-")
     if name != "icosphere" or not s.isdigit():
-        raise ValueError(f"unknown bench mesh {mesh!r}; expected icosphere-<subdivisions> or quad")
+        raise ValueError(f"unknown bench mesh {mesh!r}; expected icosphere-<subdivisions> or quad, "
+                         f"either with -tex<texels> for a texture")
     return int(s)
+
+
+def texture_image(side: int) -> np.ndarray:
+    """The bench's texture, (side, side, 3) uint8 sRGB: smooth colour waves across the image and a
+    checker of 2 x 2-texel cells of 0.1 contrast on top, so that bilinear weights show at every
+    texel; linear values about 0.05 to 0.65 (the frame stays below 1)."""
+    t = (np.arange(side) + 0.5) / side
+    u, v = np.meshgrid(t, t)                       # u along a row, v down the columns
+    i = np.arange(side) // 2
+    checker = 0.05 * (2.0 * ((i[None, :] + i[:, None]) % 2) - 1.0)
+    rgb = np.stack([0.55 + 0.25 * np.sin(2 * np.pi * (3 * u + v)), 0.55 + 0.25 * np.cos(2 * np.pi * 5 * v),
+                    0.55 + 0.25 * np.sin(2 * np.pi * (2 * u - 4 * v))], axis=-1) + checker[..., None]
+    return np.round(255.0 * np.clip(rgb, 0.0, 1.0)).astype(np.uint8)
+
+
+@functools.lru_cache(maxsize=4)
+def bench_texture(side: int):
+    """:func:`texture_image` as a loaded phong.textures.TextureMap (bilinear, repeat, sRGB): written
+    to a PNG file and read back as a scene's texture is (its texels stay in phong.textures' cache;
+    the file is removed)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"bench-texture-{side}.png"
+        Image.fromarray(texture_image(side)).save(path, compress_level=1)
+        return textures.load(path, filter="bilinear", wrap="repeat")
 
 
 def bench_scene(mesh: str, size: int, height: int | None = None):
     """The benchmark frame, ``size`` x ``height`` (default square): an icosphere of radius 1 (about
     half the image's height), a 2-triangle quad that covers the whole image, or (EMPTY) that quad
     behind the camera: a frame with nothing on screen, the fixed cost of a frame. One point light
-    and a little ambient light, classic model.
+    and a little ambient light, classic model. A mesh named ``...-tex<N>`` (:func:`texture_of`) has
+    its diffuse colour an N x N RGB texture (:func:`bench_texture`, bilinear, repeat): the quad's
+    uv spans the texture once, the icosphere's is its longitude / latitude (phong.uv).
 
     Values stay below 1, so the display transform of the image comparison does not clip."""
     height = height or size
     aspect = max(size / height, 1.0)
+    mesh, side = texture_of(mesh)
     cam = Camera(eye=(0.0, 0.0, 3.5), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=40.0,
                  width=size, height=height)
     mat = Material(name="plastic", bsdf="phong", diffuse=(0.6, 0.35, 0.2), specular=(0.35, 0.35, 0.35),
                    exponent=40.0, ambient=(0.6, 0.35, 0.2))
+    if side:   # kd is the texel: the material's colour is the texture's mean (as the loader makes it)
+        tex = bench_texture(side)
+        mat = dataclasses.replace(mat, diffuse=tex.mean, diffuse_map=tex)
     if mesh in ("quad", EMPTY):
         # the image spans +-3.5 tan(20 deg) = +-1.27 vertically at z = 0 (aspect times that across):
         # a 2.6 m square, as wide as the image, covers it; EMPTY puts it 6.5 m behind the eye
@@ -176,7 +229,8 @@ def bench_scene(mesh: str, size: int, height: int | None = None):
                      subdivisions=0, center=centre)
     else:
         obj = Object(shape="sphere", material="plastic", radius=1.0, subdivisions=subdivisions_of(mesh))
-    return Scene(name=f"bench-{mesh}", camera=cam, materials=(mat,), objects=(obj,),
+    name = f"bench-{mesh}" + (f"{TEXTURED}{side}" if side else "")
+    return Scene(name=name, camera=cam, materials=(mat,), objects=(obj,),
                  lights=(PointLight(position=(2.0, 2.5, 3.0), intensity=(0.9, 0.9, 0.9)),),
                  ambient=Ambient(radiance=(0.05, 0.05, 0.05)),
                  render=RenderSettings(shading="phong", model="classic", supersample=1),
@@ -252,7 +306,27 @@ def floor_of(size: int, bandwidth: dict, native_s: float, height: int | None = N
     and native's ratio."""
     nbytes = size * (height or size) * FRAME_BYTES_PER_PIXEL
     floor_s = nbytes / bandwidth["bytes_per_s"]
-    return {"bytes": nbytes, "seconds": floor_s, "native_over_floor": native_s / floor_s}
+    return {"bytes": nbytes, "seconds": floor_s, "native_over_floor": native_s / floor_s,
+            "meets_target": native_s / floor_s <= FLOOR_TARGET}
+
+
+def floor_target(cases: list, min_pixels: int = 0) -> dict:
+    """Native / memory floor at or below FLOOR_TARGET in every case of at least ``min_pixels``
+    pixels (below, a frame's fixed cost, not its bytes, is the bound: 96 x 96's floor is 15 us);
+    for each case above it, where its time goes (native's per-pass medians, the largest first)
+    and its time over FLOOR_TARGET floors."""
+    timed = [c for c in cases if c.get("floor") and c["pixels"] >= min_pixels]
+    missed = []
+    for c in timed:
+        if c["floor"]["meets_target"]:
+            continue
+        passes = {k: v for k, v in c["native"]["breakdown_s"].items() if k != "total"}
+        missed.append({"mesh": c["mesh"], "shading": c["shading"], "width": c["width"], "height": c["height"],
+                       "triangles": c["triangles"], "native_over_floor": c["floor"]["native_over_floor"],
+                       "over_s": c["native"]["median_s"] - FLOOR_TARGET * c["floor"]["seconds"],
+                       "passes_s": dict(sorted(passes.items(), key=lambda kv: -kv[1]))})
+    return {"ratio": FLOOR_TARGET, "min_pixels": min_pixels, "met": bool(timed) and not missed, "cases": len(timed),
+            "missed": missed}
 
 
 def suite_files(names) -> list[Path]:
@@ -652,6 +726,7 @@ def run_bench(settings: BenchSettings, progress=None) -> dict:
                                "ratio": c["ratio"], "over_target_s": c.get("over_target_s"),
                                "fixed_cost_s": c.get("fixed_cost_s")} for c in cases if not c["meets_target"]]},
         "bandwidth": bandwidth,
+        "floor_target": floor_target(cases, settings.floor_min_pixels),
         "cases": cases,
         "scaling": scaling,
         "suite_first_frames": {"limit_s": FIRST_FRAME_LIMIT_S, "scenes": suite,
@@ -863,6 +938,15 @@ def summary(res: dict) -> str:
     if floors:
         lines.append(f"native / memory floor: {min(floors):.1f} to {max(floors):.1f} "
                      f"(1 = moving the frame's bytes once)")
+    ft = res.get("floor_target")
+    if ft and ft["cases"]:
+        lines.append(f"native / memory floor <= {ft['ratio']:g} in every case"
+                     f"{' of ' + format(ft['min_pixels'], ',') + ' pixels or more' if ft['min_pixels'] else ''}: "
+                     f"{'met' if ft['met'] else 'NOT met'} ({ft['cases'] - len(ft['missed'])} of {ft['cases']})")
+        for m in ft["missed"]:
+            spent = ", ".join(f"{k} {_ms(v)}" for k, v in list(m["passes_s"].items())[:3])
+            lines.append(f"  above: {m['mesh']}, {m['shading']}, {_size(m)}: x {m['native_over_floor']:.1f}, "
+                         f"{_ms(m['over_s'])} ms over; the time goes to {spent} ms")
     sf = res.get("suite_first_frames")
     if sf and sf["scenes"]:
         slow = max(sf["scenes"], key=lambda r: r["first_total_s"])

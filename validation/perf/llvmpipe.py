@@ -36,7 +36,7 @@ import numpy as np
 
 from phong import camera as camera_mod
 from phong import effects as phong_effects
-from phong import geometry
+from phong import geometry, textures
 from phong import lights as phong_lights
 from phong.materials import phong_params
 from phong.scene import AreaLight, DirectionalLight, SpotLight, one_line
@@ -151,6 +151,123 @@ void main() {
 }
 
 
+# A diffuse texture (the bench's textured cases): kd x the texel at the sample, bilinear or
+# nearest through a sampler2D (GL_LINEAR / GL_NEAREST, no mipmaps, the texture's wrap), the texels
+# the native renderer looks up (float32 linear RGB, row 0 the image's top at t = 0, so uv is (s, t)
+# as it is). The model is split as phong.shading.textured splits it: the diffuse term carries the
+# texel; ambient and specular do not. Gouraud interpolates the two parts and applies the texel per
+# fragment; flat takes the centroid's parts and the texel at the fragment.
+_TERMS_GLSL = """
+uniform vec3 light_x;
+uniform vec3 light_I;
+uniform vec3 ambient;
+uniform vec3 kd;        // per texel: the material's kd over the texture's mean (phong.textures.per_texel)
+uniform vec3 ks;
+uniform float alpha;
+
+// the classic model's terms at p: rest = ambient + specular, diffuse = kd Ii max(0, n . s)
+void classic_terms(vec3 p, vec3 n, vec3 ng, vec3 b, out vec3 rest, out vec3 diffuse) {
+    rest = vec3(0.0);
+    diffuse = vec3(0.0);
+    if (dot(n, b) <= 0.0) return;                    // one-sided
+    vec3 v = light_x - p;
+    float d = max(length(v), 1e-7);
+    vec3 s = v / d;
+    float nds = dot(n, s);
+    rest = ambient;
+    if (nds > 0.0 && dot(ng, s) > 0.0) {
+        vec3 r = 2.0 * nds * n - s;
+        float rb = clamp(dot(r, b), 0.0, 1.0);
+        float lobe = rb > 0.0 ? pow(max(rb, 1e-30), alpha) : 0.0;
+        diffuse = kd * light_I * nds;
+        rest += ks * light_I * lobe;
+    }
+}
+
+vec3 unit(vec3 v, vec3 fallback) {
+    float l = length(v);
+    return l > 1e-12 ? v / l : fallback;
+}
+"""
+
+_TEXEL_GLSL = """
+uniform sampler2D kd_map;
+smooth in vec2 v_uv;
+out vec4 f_color;
+vec4 textured(vec3 rest, vec3 diffuse) {
+    return vec4(max(rest + diffuse * texture(kd_map, v_uv).rgb, vec3(0.0)), 1.0);
+}
+"""
+
+GLSL_TEXTURED = {
+    "flat": (
+        _HEAD + _CAMERA_GLSL + _TERMS_GLSL + """
+in vec3 in_p;
+in vec3 in_c;
+in vec3 in_ng;
+in vec2 in_uv;
+flat out vec3 v_rest;
+flat out vec3 v_diffuse;
+smooth out vec2 v_uv;
+void main() {
+    gl_Position = to_clip(in_p);
+    classic_terms(in_c, in_ng, in_ng, unit(-in_c, in_ng), v_rest, v_diffuse);
+    v_uv = in_uv;
+}
+""",
+        _HEAD + _TEXEL_GLSL + """
+flat in vec3 v_rest;
+flat in vec3 v_diffuse;
+void main() { f_color = textured(v_rest, v_diffuse); }
+"""),
+    "gouraud": (
+        _HEAD + _CAMERA_GLSL + _TERMS_GLSL + """
+in vec3 in_p;
+in vec3 in_n;
+in vec2 in_uv;
+smooth out vec3 v_rest;
+smooth out vec3 v_diffuse;
+smooth out vec2 v_uv;
+void main() {
+    gl_Position = to_clip(in_p);
+    classic_terms(in_p, in_n, in_n, unit(-in_p, in_n), v_rest, v_diffuse);
+    v_uv = in_uv;
+}
+""",
+        _HEAD + _TEXEL_GLSL + """
+smooth in vec3 v_rest;
+smooth in vec3 v_diffuse;
+void main() { f_color = textured(v_rest, v_diffuse); }
+"""),
+    "phong": (
+        _HEAD + _CAMERA_GLSL + """
+in vec3 in_p;
+in vec3 in_n;
+in vec2 in_uv;
+smooth out vec3 v_p;
+smooth out vec3 v_n;
+smooth out vec2 v_uv;
+void main() {
+    gl_Position = to_clip(in_p);
+    v_p = in_p;
+    v_n = in_n;
+    v_uv = in_uv;
+}
+""",
+        _HEAD + _TERMS_GLSL + _TEXEL_GLSL + """
+layout(std430, binding = 0) readonly buffer FaceNormals { vec4 face_ng[]; };
+smooth in vec3 v_p;
+smooth in vec3 v_n;
+void main() {
+    vec3 ng = face_ng[gl_PrimitiveID].xyz;
+    vec3 rest, diffuse;
+    classic_terms(v_p, unit(v_n, ng), ng, normalize(-v_p), rest, diffuse);
+    f_color = textured(rest, diffuse);
+}
+"""),
+}
+
+
 def _unit_rows(v):
     length = np.linalg.norm(v, axis=1, keepdims=True)
     ok = length > 1e-12
@@ -167,10 +284,23 @@ class GLMesh:
     uniforms: dict
     objects: dict = field(default_factory=dict)
     vaos: dict = field(default_factory=dict)
+    uv: np.ndarray | None = None   # (V, 2) float32, where the material's diffuse colour is a texture
+    texture: object = None         # its phong.textures.TextureMap
 
     @property
     def triangles(self) -> int:
         return int(self.faces.shape[0])
+
+
+def _diffuse_texture(material):
+    """The material's diffuse texture (phong.textures.TextureMap) or None; a ValueError where
+    another slot is textured (the bench's GL side draws diffuse textures only)."""
+    slot = textures.slots(material)
+    others = [name for name in ("specular", "ambient") if slot[name] is not None
+              and not (name == "ambient" and material.ambient is None)]
+    if others or (material.ambient is None and slot["diffuse"] is not None):
+        raise ValueError("the llvmpipe side draws a diffuse texture only, with the material's ambient given")
+    return slot["diffuse"]
 
 
 class Llvmpipe:
@@ -199,6 +329,8 @@ class Llvmpipe:
                              "with GLVND pick Mesa: __EGL_VENDOR_LIBRARY_FILENAMES="
                              "/usr/share/glvnd/egl_vendor.d/50_mesa.json")
         self.programs = {s: self.ctx.program(vertex_shader=vs, fragment_shader=fs) for s, (vs, fs) in GLSL.items()}
+        self.textured_programs = {s: self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+                                  for s, (vs, fs) in GLSL_TEXTURED.items()}
         self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.front_face = "ccw"
         self.ctx.cull_face = "back"
@@ -221,7 +353,9 @@ class Llvmpipe:
             raise ValueError("the llvmpipe side draws a pinhole camera, not an orthographic one")
         eye = np.asarray(scene.camera.eye, dtype=np.float64)
         rel = np.ascontiguousarray(geo.positions - eye, dtype=np.float32)
-        m = phong_params(scene.materials[0])
+        material = scene.materials[0]
+        texture = _diffuse_texture(material)
+        m = textures.per_texel(phong_params(material), material)
         la = np.asarray(scene.ambient.radiance if scene.ambient else (0.0, 0.0, 0.0))
         light = scene.lights[0]
         v = camera_mod.view(scene.camera)
@@ -234,35 +368,60 @@ class Llvmpipe:
             depth=((far + near) / (far - near), -2.0 * far * near / (far - near)),
             light_x=tuple(map(float, np.subtract(light.position, eye))), light_I=tuple(map(float, light.intensity)),
             ambient=tuple(map(float, np.asarray(m.ka) * la)), kd=m.kd, ks=m.ks, alpha=float(m.alpha))
+        uv = np.ascontiguousarray(geo.uv, dtype=np.float32) if texture is not None else None
         return GLMesh(scene, rel, np.ascontiguousarray(geo.normals, dtype=np.float32),
-                      np.ascontiguousarray(geo.faces, dtype=np.uint32), uniforms)
+                      np.ascontiguousarray(geo.faces, dtype=np.uint32), uniforms, uv=uv, texture=texture)
 
     def _vao(self, mesh: GLMesh, shading: str):
         if shading in mesh.vaos:
             return mesh.vaos[shading]
-        ctx, prog = self.ctx, self.programs[shading]
+        ctx, prog = self.ctx, self._program(mesh, shading)
         p = mesh.positions[mesh.faces]                      # (F, 3, 3) float32, as phong.shading
         ng = _unit_rows(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+        uv = mesh.uv is not None
+        if uv and "texture" not in mesh.objects:
+            mesh.objects["texture"] = [self._texture(mesh.texture)]
         if shading == "flat":
             # unshared vertices: every corner carries its triangle's centroid and face normal
             c = ((p[:, 0] + p[:, 1] + p[:, 2]) * np.float32(1.0 / 3.0)).astype(np.float32)
-            data = np.concatenate([p, np.repeat(c[:, None], 3, 1), np.repeat(ng[:, None], 3, 1)], axis=2)
+            parts = [p, np.repeat(c[:, None], 3, 1), np.repeat(ng[:, None], 3, 1)]
+            parts += [mesh.uv[mesh.faces]] if uv else []
+            data = np.concatenate(parts, axis=2)
             vbo = ctx.buffer(np.ascontiguousarray(data, dtype=np.float32).tobytes())
-            vao = ctx.vertex_array(prog, [(vbo, "3f 3f 3f", "in_p", "in_c", "in_ng")])
+            layout = ("3f 3f 3f 2f", "in_p", "in_c", "in_ng", "in_uv") if uv else ("3f 3f 3f", "in_p", "in_c", "in_ng")
+            vao = ctx.vertex_array(prog, [(vbo, *layout)])
             mesh.objects[shading] = [vbo]
         else:
             key = "shared"
             if key not in mesh.objects:
-                vbo = ctx.buffer(np.ascontiguousarray(np.concatenate([mesh.positions, mesh.normals], 1)).tobytes())
+                parts = [mesh.positions, mesh.normals] + ([mesh.uv] if uv else [])
+                vbo = ctx.buffer(np.ascontiguousarray(np.concatenate(parts, 1), dtype=np.float32).tobytes())
                 ibo = ctx.buffer(mesh.faces.tobytes())
                 mesh.objects[key] = [vbo, ibo]
             vbo, ibo = mesh.objects[key]
-            vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_p", "in_n")], index_buffer=ibo, index_element_size=4)
+            layout = ("3f 3f 2f", "in_p", "in_n", "in_uv") if uv else ("3f 3f", "in_p", "in_n")
+            vao = ctx.vertex_array(prog, [(vbo, *layout)], index_buffer=ibo, index_element_size=4)
             if shading == "phong":
                 ng4 = np.concatenate([ng, np.zeros((ng.shape[0], 1), np.float32)], 1)   # std430 vec4
                 mesh.objects["phong"] = [ctx.buffer(np.ascontiguousarray(ng4).tobytes())]
         mesh.vaos[shading] = vao
         return vao
+
+    def _program(self, mesh: GLMesh, shading: str):
+        return (self.textured_programs if mesh.uv is not None else self.programs)[shading]
+
+    def _texture(self, tex):
+        """The texture's texels (phong.textures.texels: float32 linear RGB, row 0 the image's top)
+        as an RGB32F texture with its filter and wrap, no mipmaps."""
+        texels = textures.texels(tex)
+        h, w = texels.shape[:2]
+        t = self.ctx.texture((w, h), 3, np.ascontiguousarray(texels, dtype=np.float32).tobytes(), dtype="f4")
+        f = self.mgl.LINEAR if tex.filter == "bilinear" else self.mgl.NEAREST
+        t.filter = (f, f)
+        if tex.wrap not in ("repeat", "clamp"):
+            raise ValueError(f"the llvmpipe side wraps textures by repeat or clamp, not {tex.wrap!r}")
+        t.repeat_x = t.repeat_y = tex.wrap == "repeat"        # GL_REPEAT, else GL_CLAMP_TO_EDGE
+        return t
 
     def _fbo(self, width: int, height: int):
         key = (width, height)
@@ -277,10 +436,13 @@ class Llvmpipe:
         seconds including the read-back)."""
         cam = mesh.scene.camera
         vao = self._vao(mesh, shading)
-        prog = self.programs[shading]
+        prog = self._program(mesh, shading)
         for name, value in mesh.uniforms.items():
             if name in prog:
                 prog[name].value = value
+        if mesh.uv is not None:
+            mesh.objects["texture"][0].use(location=0)
+            prog["kd_map"].value = 0
         fbo = self._fbo(cam.width, cam.height)
         t0 = time.perf_counter()
         fbo.use()
@@ -310,7 +472,7 @@ class Llvmpipe:
                 a.release()
             fbo.release()
         self.fbos.clear()
-        for p in self.programs.values():
+        for p in (*self.programs.values(), *self.textured_programs.values()):
             p.release()
         self.ctx.release()
 

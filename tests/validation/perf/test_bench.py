@@ -55,6 +55,65 @@ def frames(gl):
     return out
 
 
+TEXTURED = ("quad-tex256", "icosphere-3-tex64")    # the bench's textured cases, small
+
+
+@pytest.fixture(scope="module")
+def textured_frames(gl):
+    """(native image, llvmpipe image) per shading of the textured quad and icosphere, and the
+    untextured quad's native image."""
+    out = {}
+    for mesh in TEXTURED:
+        scene = bench.bench_scene(mesh, SIZE)
+        renderer = phong.Renderer(scene)
+        glmesh = gl.upload(scene)
+        assert glmesh.uv is not None and len(renderer.dev.textures) == 1
+        for shading in bench.SHADINGS:
+            image, _, _ = gl.render(glmesh, shading)
+            out[mesh, shading] = (renderer.render(shading, "classic").image, np.array(image))
+        gl.release(glmesh)
+    out["plain"] = phong.Renderer(bench.bench_scene("quad", SIZE)).render("phong", "classic").image
+    return out
+
+
+@pytest.mark.parametrize("shading", bench.SHADINGS)
+def test_textured_quad_agrees_with_llvmpipes_sampler_everywhere(textured_frames, shading):
+    """A 256^2 texture over the full-screen quad, bilinear: llvmpipe's sampler2D (GL_LINEAR) and
+    Dr.Jit's Texture2f give the same texels at every pixel (within float precision of the filter
+    weights), and the texture shows (the frame is not the untextured one)."""
+    native, gl_image = textured_frames["quad-tex256", shading]
+    c = bench.compare_images(native, gl_image)
+    assert c["max_abs"] < 1e-3 and c["pixels_over_1_255"] == 0, c
+    plain = textured_frames["plain"]
+    assert np.abs(textured_frames["quad-tex256", "phong"][0] - plain).mean() > 0.02
+    assert native.max() < 1.0
+
+
+@pytest.mark.parametrize("shading", bench.SHADINGS)
+def test_textured_icosphere_agrees_with_llvmpipe(textured_frames, shading):
+    """The UV-mapped icosphere (longitude / latitude, split at its seam): the images agree as the
+    untextured icosphere's do (the same edge tolerances)."""
+    native, gl_image = textured_frames["icosphere-3-tex64", shading]
+    covered = (native.max(-1) > 0).mean()
+    assert 0.35 < covered < 0.75
+    c = bench.compare_images(native, gl_image)
+    assert c["mean_abs"] < MAX_MEAN[shading], c
+    assert c["share_over_1_255"] < MAX_SHARE[shading], c
+
+
+def test_texture_names_and_the_bench_texture():
+    assert bench.texture_of("icosphere-6-tex1024") == ("icosphere-6", 1024)
+    assert bench.texture_of("quad-tex2048") == ("quad", 2048) and bench.texture_of("quad") == ("quad", None)
+    assert bench.mesh_triangles("icosphere-6-tex1024") == 81920 and bench.mesh_triangles("quad-tex8") == 2
+    with pytest.raises(ValueError, match="-tex<texels>"):
+        bench.subdivisions_of("cube-tex8")
+    t = bench.bench_texture(16)
+    assert (t.width, t.height, t.filter, t.wrap) == (16, 16, "bilinear", "repeat")
+    green = bench.texture_image(256)[0, :8, 1].astype(int)
+    # along a row green's wave is constant: what changes is the checker of 2 x 2-texel cells, 0.1 (26 / 255)
+    assert green.tolist() == [green[0]] * 2 + [green[0] + 26] * 2 + [green[0]] * 2 + [green[0] + 26] * 2
+
+
 def test_the_gl_side_is_llvmpipe(gl):
     assert "llvmpipe" in gl.renderer.lower()
 
@@ -132,8 +191,21 @@ def test_quick_json_end_to_end(tmp_path, capsys):
         assert f["bytes"] == c["size"] ** 2 * 20
         assert f["seconds"] == pytest.approx(f["bytes"] / bw["bytes_per_s"], rel=1e-12)
         assert f["native_over_floor"] == pytest.approx(c["native"]["median_s"] / f["seconds"], rel=1e-12)
+        assert f["meets_target"] == (f["native_over_floor"] <= 5)
         assert c["meets_target"] == (c["ratio"] <= 0.5)
     assert r["target"]["met"] == all(c["meets_target"] for c in r["cases"])
+    ft = r["floor_target"]
+    assert ft["ratio"] == 5 and ft["cases"] == len(r["cases"])
+    above = {(c["mesh"], c["shading"]) for c in r["cases"] if c["floor"]["native_over_floor"] > 5}
+    assert {(m["mesh"], m["shading"]) for m in ft["missed"]} == above and ft["met"] == (not above)
+    for m in ft["missed"]:
+        assert set(m["passes_s"]) == set(bench.PASSES) - {"total"}
+        assert list(m["passes_s"].values()) == sorted(m["passes_s"].values(), reverse=True)
+        line = f"  above: {m['mesh']}, {m['shading']}, 96x96: x {m['native_over_floor']:.1f}"
+        assert line in captured.out, line
+    # the textured cases (a texture on the quad and on the icosphere) are cases like the others
+    textured = {c["mesh"] for c in r["cases"]} & {"quad-tex256", "icosphere-3-tex64"}
+    assert textured == {"quad-tex256", "icosphere-3-tex64"}
     # the fixed cost: a frame with nothing on screen, per size and shading, beside every case
     assert r["settings"]["sizes"] == [[96, 96]] and set(r["ratios_by_size"]) == {"96x96"}
     assert r["ratios_by_size"]["96x96"] == r["ratios"]
@@ -172,7 +244,8 @@ def test_quick_json_end_to_end(tmp_path, capsys):
     m = r["memory_case"]
     assert m["triangles"] == 5120 and m["size"] == bench.QUICK.size
     assert m["peak_rss_mib"] >= m["rss_before_mib"] > 0 and m["under_limit"] == (m["peak_rss_mib"] < 2048)
-    for line in ("native / memory floor", "suite first frames", "process peak RSS", "target native <= 0.5"):
+    for line in ("native / memory floor", "suite first frames", "process peak RSS", "target native <= 0.5",
+                 "native / memory floor <= 5 in every case"):
         assert line in captured.out, line
 
 
