@@ -365,16 +365,19 @@ def _box(jit, color, k: int):
 
 def _pre_pass_of(jit, dev, method: str, model: str, kept: dict, view=None):
     """The Gouraud (per-vertex) or flat (per-triangle) pre-pass of ``method``, (terms, radiance
-    record), computed or kept (:func:`_pre_pass`); None for Phong shading (it has none). ``view``: the
-    camera's, whose forward is b in an orthographic view."""
+    record; a textured scene's: the terms' record, shading.terms_record), computed or kept
+    (:func:`_pre_pass`); None for Phong shading (it has none). ``view``: the camera's, whose
+    forward is b in an orthographic view."""
     if method not in ("flat", "gouraud", "phong"):
         raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
     if method == "gouraud":
-        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model, view),
-                         lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
+        record = (lambda terms: shading.terms_record(jit, dev, terms, method)) if dev.textures else (
+            lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
+        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model, view), record)
     if method == "flat":
-        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model, view),
-                         lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
+        record = (lambda terms: shading.terms_record(jit, dev, terms, method)) if dev.textures else (
+            lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
+        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model, view), record)
     return None
 
 
@@ -467,6 +470,8 @@ def _sample_radiance(jit, dev, surf, method: str, model: str, pre):
     """The image's value at each sample of ``surf``: Phong's model per sample, or the Gouraud /
     flat pre-pass's radiance (``pre``, :func:`_pre_pass_of`) interpolated or gathered; where a
     texture is, the textured terms' sum (:func:`_textured_terms`)."""
+    if dev.textures and method != "phong":    # the pre-pass's terms from its record (shading.terms_record)
+        return _radiance(shading.textured(jit, dev, surf, shading.recorded_terms(jit, surf, pre[1], method)))
     if dev.textures:
         return _radiance(_textured_terms(jit, dev, surf, method, model, pre))
     if method == "phong":

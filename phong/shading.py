@@ -418,6 +418,37 @@ def textured(jit, dev, surf: Surface, terms: Terms) -> Terms:
                  texel(terms.specular, "specular"), terms.n_dot_s, terms.shadow)
 
 
+TERMS_RECORD = {"flat": 16, "gouraud": 32}   # floats per triangle in a textured pre-pass's record
+
+
+def terms_record(jit, dev, terms: Terms, method: str):
+    """A textured scene's flat (per-triangle) or Gouraud (per-vertex) ``terms`` as one packet a
+    triangle (TERMS_RECORD floats): ambient, diffuse, specular of the triangle, or of each of
+    its three vertices in turn. The texel multiplies the terms apart, so the pass cannot keep
+    their sum (:func:`gouraud_record`'s colours) as an untextured one does."""
+    parts = (terms.ambient, terms.diffuse, terms.specular)
+    if method == "flat":
+        fields = [x for t in parts for x in t]
+    else:
+        fields = [x for i in dev.faces for t in parts for x in dr.gather(jit.Array3f, t, i)]
+    return packed(jit, fields, TERMS_RECORD[method])
+
+
+def recorded_terms(jit, surf: Surface, record, method: str) -> Terms:
+    """The terms at each sample from its triangle's :func:`terms_record` (one packet load, a select
+    for a wide triangle's): :func:`flat`'s and :func:`gouraud`'s numbers to the bit, without
+    n_dot_s and shadow (None: the image does not need them)."""
+    g = surf.at_triangle(jit.module.ArrayXf, record, shape=TERMS_RECORD[method])
+    if method == "flat":
+        return Terms(_vec(jit, g, 0), _vec(jit, g, 3), _vec(jit, g, 6), None, None)
+    lam = surf.lam
+
+    def interpolate(j):
+        c = [_vec(jit, g, 9 * i + j) for i in range(3)]
+        return c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
+    return Terms(interpolate(0), interpolate(3), interpolate(6), None, None)
+
+
 def flat(jit, surf: Surface, triangle_terms: Terms) -> Terms:
     """Each sample takes its triangle's terms."""
     return Terms(**{name: dr.gather(kind, getattr(triangle_terms, name), surf.tri, surf.valid)

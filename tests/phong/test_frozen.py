@@ -161,8 +161,8 @@ def test_textured_scenes_are_frozen_and_the_same_to_the_bit(tmp_path):
     """A textured scene's pixel pass is frozen like any other (the textures are inputs of the
     recording): two materials, the diffuse slot of one and the specular slot of the other
     textured, bilinear and nearest, repeat and mirror, a UV-mapped sphere over a quad, shadows;
-    every shading, two models: a frozen Renderer's first and next frames, an unfrozen one's and
-    a fresh frozen one's give the same bits, each pass recorded once."""
+    every shading, two models: a frozen Renderer's first and next frames, an unfrozen one's, its
+    frame with buffers and a fresh frozen one's give the same bits, each pass recorded once."""
     _texture_png(tmp_path / "a.png", 1)
     _texture_png(tmp_path / "b.png", 2, size=5)
     doc = scene_doc(
@@ -179,6 +179,9 @@ def test_textured_scenes_are_frozen_and_the_same_to_the_bit(tmp_path):
     for model in MODELS:
         for shading in ("flat", "gouraud", "phong"):
             reference = cold.render(shading, model).image
+            # a frame with buffers shades the terms one by one (shading.flat / gouraud gathers), the
+            # pixel pass from the pre-pass's packed record (shading.terms_record): the same bits
+            assert np.array_equal(cold.render(shading, model, buffers=True).image, reference), (model, shading)
             for i, f in enumerate(warm.render(shading, model) for _ in range(3)):
                 assert np.array_equal(f.image, reference), (model, shading, i)
             assert np.isfinite(reference).all() and reference.max() > 0
