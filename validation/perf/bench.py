@@ -55,7 +55,8 @@ Beside the two renderers, in the same run:
 - sizes: the cases at 96 x 96, 256 x 256, 1024 x 1024 and 3840 x 2160 (``sizes``), each with its
   ratio; the scaling tables and the memory case at ``size`` (1024);
 - the fixed cost of a frame, per size and shading: both sides drawing the EMPTY frame (the quad
-  behind the camera: nothing on screen), beside every case of that size;
+  behind the camera: nothing on screen), beside every case of that size, with what native's
+  frame launches (``kernel_launches``: Dr.Jit's kernel history, by kind);
 - frozen against traced: at every size, the EMPTY frame and the quad in each shading, a Renderer
   with frozen pixel passes (phong.frozen, the default) and one with ``freeze=False``, alternated;
 - the user's path (``user_path``): the bench's icosphere from a shuffled PLY file, as a user loads
@@ -283,6 +284,26 @@ def memory_probe(frame_fn, backend: str = "llvm") -> dict:
            "peak_rss_scope": "this frame" if reset else "process lifetime",
            "drjit_watermark_mib": dr.detail.malloc_watermark(jb) / 2 ** 20}
     return out
+
+
+def kernel_launches(frame_fn) -> dict:
+    """What one call of ``frame_fn`` launches, by Dr.Jit's kernel history: the count of each kind
+    (JIT kernels, compactions, prefix sums, reductions, memsets, copies back to the host), and
+    their total; the launches of a small frame are most of its fixed cost."""
+    dr.eval()
+    dr.sync_thread()
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()                  # drops what came before
+        frame_fn()
+        history = dr.kernel_history()
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    kinds: dict[str, int] = {}
+    for entry in history:
+        kind = str(entry.get("type", "?")).rsplit(".", 1)[-1]
+        kinds[kind] = kinds.get(kind, 0) + 1
+    return {"total": sum(kinds.values()), "by_kind": dict(sorted(kinds.items()))}
 
 
 def copy_bandwidth(mib: int = 512, repeats: int = 5) -> dict:
@@ -514,6 +535,8 @@ class Bench:
         if self.bandwidth:
             out["floor"] = floor_of(size, self.bandwidth, out["native"]["median_s"], height)
         out["image"] = compare_images(last["native"], last["llvmpipe"])
+        if mesh == EMPTY:
+            out["native"]["launches"] = kernel_launches(lambda: renderer.render(shading, "classic"))
         if memory:
             out["native"]["memory"] = memory_probe(lambda: renderer.render(shading, "classic"), self.s.backend)
             out["llvmpipe"]["memory"] = {k: v for k, v in memory_probe(lambda: self.gl.render(glmesh, shading),
@@ -537,7 +560,8 @@ def fixed_cost(case: dict) -> dict:
     """The EMPTY case as a fixed cost: each side's median frame with nothing on screen."""
     return {"width": case["width"], "height": case["height"], "shading": case["shading"],
             "native_s": case["native"]["median_s"], "llvmpipe_s": case["llvmpipe"]["median_s"],
-            "native_breakdown_s": case["native"]["breakdown_s"], "ratio": case["ratio"]}
+            "native_breakdown_s": case["native"]["breakdown_s"], "ratio": case["ratio"],
+            "native_launches": case["native"].get("launches")}
 
 
 def with_fixed_cost(case: dict, fixed: list) -> dict:
@@ -857,13 +881,17 @@ def _print_targets(res: dict, console):
     if res.get("fixed_cost"):
         f = Table(title="the fixed cost of a frame: nothing on screen (the quad behind the camera), ms",
                   title_justify="left")
-        for col in ("size", "shading", "native", "llvmpipe", "ratio", "native setup", "native shade"):
-            f.add_column(col, justify="left" if col == "shading" else "right")
+        for col in ("size", "shading", "native", "llvmpipe", "ratio", "native vertex", "native setup", "native shade",
+                    "native launches"):
+            f.add_column(col, justify="left" if col in ("shading", "native launches") else "right")
         for r in res["fixed_cost"]:
-            bd = r["native_breakdown_s"]
+            bd, la = r["native_breakdown_s"], r.get("native_launches") or {}
             f.add_row(_size(r), r["shading"], _ms(r["native_s"]), _ms(r["llvmpipe_s"]), f"{r['ratio']:.2f}",
-                      _ms(bd.get("setup")), _ms(bd.get("shade")))
+                      _ms(bd.get("vertex")), _ms(bd.get("setup")), _ms(bd.get("shade")),
+                      f"{la.get('total', '-')}: " + ", ".join(f"{k} {v}" for k, v in la.get("by_kind", {}).items()))
         console.print(f)
+        console.print("native launches: what one such frame launches (Dr.Jit's kernel history): JIT kernels, "
+                      "compactions, prefix sums (BlockPrefixReduce), reductions, copies to the host (Memcpy)")
     if bw:
         console.print(f"memory bandwidth: {bw['bytes_per_s'] / 1e9:.1f} GB/s copied ({bw['what']}, "
                       f"{bw['bytes'] / 2 ** 20:.0f} MiB, median of {bw['repeats']}); floor: the frame's "

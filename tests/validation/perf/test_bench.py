@@ -215,6 +215,9 @@ def test_quick_json_end_to_end(tmp_path, capsys):
         f = fixed[(c["width"], c["height"], c["shading"])]
         assert _finite_positive(f["native_s"]) and _finite_positive(f["llvmpipe_s"])
         assert c["fixed_cost_s"] == f["native_s"]
+        la = f["native_launches"]
+        assert la["total"] == sum(la["by_kind"].values()) and la["by_kind"]["JIT"] >= 1
+        assert la["by_kind"].get("Compress", 0) >= 1     # the clip's compaction, whatever is on screen
         assert c["over_target_s"] == pytest.approx(c["native"]["median_s"] - 0.5 * c["llvmpipe"]["median_s"], rel=1e-12)
     missed = {(m["mesh"], m["shading"]) for m in r["target"]["missed"]}
     assert missed == {(c["mesh"], c["shading"]) for c in r["cases"] if not c["meets_target"]}
