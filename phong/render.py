@@ -92,9 +92,9 @@ class DeviceScene:
     alpha_shared: float | None = None   # the one exponent of every object with ks > 0, or None
     bounds: tuple = ()           # (lo, hi): the eye-relative bounding box, numpy (shadow maps)
     planes: shading.Planes | None = None   # per triangle: what a sample's barycentrics and normal need
-    uv: object = None            # Array2f per vertex, when a material is textured
+    uv: object = None            # Float, shading.UV_RECORD per triangle: its corners' uv, when a material is textured
     textures: tuple = ()         # Dr.Jit Texture2f of each distinct texture (phong.textures.device_texture)
-    texture_index: dict | None = None   # slot ("diffuse", "specular", "ambient") -> UInt32 per object, ~0: none
+    texture_index: dict | None = None   # slot ("diffuse", ...) -> UInt32 per object (~0: none); textured slots only
 
 
 @dataclass
@@ -130,8 +130,9 @@ def _shared_exponent(params) -> float | None:
 
 
 def _texture_arrays(jit, scene: Scene, geo: geometry.SceneGeometry) -> dict:
-    """The DeviceScene fields of the textures: per-vertex uv, each distinct texture on the device,
-    and each object's texture per slot."""
+    """The DeviceScene fields of the textures: each triangle's corner uv (one packet a triangle,
+    shading.UV_RECORD floats), each distinct texture on the device, and each object's texture per
+    slot, for the slots some object textures (a slot no object textures multiplies by 1: left out)."""
     if geo.uv is None:
         return {}
     maps, index = [], {slot: [] for slot in textures.SLOTS}
@@ -140,10 +141,13 @@ def _texture_arrays(jit, scene: Scene, geo: geometry.SceneGeometry) -> dict:
             if t is not None and t not in maps:
                 maps.append(t)
             index[slot].append(maps.index(t) if t is not None else 0xFFFF_FFFF)
-    uv = np.ascontiguousarray(geo.uv, dtype=np.float32)
-    return dict(uv=jit.Array2f(jit.Float(uv[:, 0]), jit.Float(uv[:, 1])),
+    corners = np.asarray(geo.uv, dtype=np.float32)[geo.faces].reshape(-1, 6)
+    record = np.zeros((corners.shape[0], shading.UV_RECORD), dtype=np.float32)
+    record[:, :6] = corners
+    return dict(uv=jit.Float(record.ravel()),
                 textures=tuple(textures.device_texture(jit, t) for t in maps),
-                texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()})
+                texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()
+                               if any(x != 0xFFFF_FFFF for x in i)})
 
 
 def _upload(jit, scene: Scene, geo: geometry.SceneGeometry, enabled: effects.Effects, params: dict,
@@ -236,10 +240,7 @@ class Renderer:
         if found is None:
             fn = pixel_pass(self.jit, self._view(k, width, height), k if box else 1, method, model, walked, form,
                             samples=k)
-            # a textured scene's pass is traced: Dr.Jit cannot record a texture lookup's kernels
-            # (RecordThreadState: "this function cannot be recorded"), so it is never frozen
-            dev = self._device(model)
-            found = self._passes[key] = frozen.FrozenPass(fn, dev, self.freeze and not dev.textures)
+            found = self._passes[key] = frozen.FrozenPass(fn, self._device(model), self.freeze)
         found.maps = self._maps_built
         return found
 
@@ -368,16 +369,19 @@ def _box(jit, color, k: int):
 
 def _pre_pass_of(jit, dev, method: str, model: str, kept: dict, view=None):
     """The Gouraud (per-vertex) or flat (per-triangle) pre-pass of ``method``, (terms, radiance
-    record), computed or kept (:func:`_pre_pass`); None for Phong shading (it has none). ``view``: the
-    camera's, whose forward is b in an orthographic view."""
+    record; a textured scene's: the terms' record, shading.terms_record), computed or kept
+    (:func:`_pre_pass`); None for Phong shading (it has none). ``view``: the camera's, whose
+    forward is b in an orthographic view."""
     if method not in ("flat", "gouraud", "phong"):
         raise ValueError(f"unknown shading {method!r}; expected flat, gouraud or phong")
     if method == "gouraud":
-        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model, view),
-                         lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
+        record = (lambda terms: shading.terms_record(jit, dev, terms, method)) if dev.textures else (
+            lambda terms: shading.gouraud_record(jit, dev, _radiance(terms)))
+        return _pre_pass(jit, kept, (method, model), lambda: shading.gouraud_vertices(jit, dev, model, view), record)
     if method == "flat":
-        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model, view),
-                         lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
+        record = (lambda terms: shading.terms_record(jit, dev, terms, method)) if dev.textures else (
+            lambda terms: shading.packed(jit, [*_radiance(terms)], 4))
+        return _pre_pass(jit, kept, (method, model), lambda: shading.flat_triangles(jit, dev, model, view), record)
     return None
 
 
@@ -473,6 +477,8 @@ def _sample_radiance(jit, dev, surf, method: str, model: str, pre):
     """The image's value at each sample of ``surf``: Phong's model per sample, or the Gouraud /
     flat pre-pass's radiance (``pre``, :func:`_pre_pass_of`) interpolated or gathered; where a
     texture is, the textured terms' sum (:func:`_textured_terms`)."""
+    if dev.textures and method != "phong":    # the pre-pass's terms from its record (shading.terms_record)
+        return _radiance(shading.textured(jit, dev, surf, shading.recorded_terms(jit, surf, pre[1], method)))
     if dev.textures:
         return _radiance(_textured_terms(jit, dev, surf, method, model, pre))
     if method == "phong":

@@ -95,6 +95,7 @@ def sample_origins(jit, view, k: int):
 
 RECORD = 16    # floats per triangle in Planes.record: N (3), U (3), V (3), c, ng (3), n0 (3)
 NORMALS = 8    # floats per triangle in Planes.normals: n1 (3), n2 (3), 0, 0
+UV_RECORD = 8  # floats per triangle in a textured scene's uv record: uv0, uv1, uv2, 0, 0
 
 
 @dataclass(frozen=True)
@@ -227,8 +228,10 @@ class Surface:
 
     @functools.cached_property
     def uv(self):
-        """The texture coordinates at the sample: the vertices' uv by its (perspective-correct) barycentrics."""
-        c = [dr.gather(self.jit.Array2f, self.dev.uv, i, self.valid) for i in self.idx]
+        """The texture coordinates at the sample: the vertices' uv by its (perspective-correct)
+        barycentrics, the three corners' uv one packet a triangle (a select for a wide one's)."""
+        g = self.at_triangle(self.jit.module.ArrayXf, self.dev.uv, shape=UV_RECORD)
+        c = [self.jit.Array2f(g[2 * j], g[2 * j + 1]) for j in range(3)]
         lam = self.lam
         return c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
 
@@ -406,11 +409,44 @@ def textured(jit, dev, surf: Surface, terms: Terms) -> Terms:
         return terms
     uv, obj = surf.uv, surf.obj
 
-    def texel(slot):
+    def texel(term, slot):   # a slot that no object textures is T = 1: the term as it is, to the bit
+        if slot not in dev.texture_index:
+            return term
         index = dr.gather(jit.UInt32, dev.texture_index[slot], obj, surf.valid)
-        return textures.lookup(jit, dev.textures, index, uv, surf.valid)
-    return Terms(terms.ambient * texel("ambient"), terms.diffuse * texel("diffuse"),
-                 terms.specular * texel("specular"), terms.n_dot_s, terms.shadow)
+        return term * textures.lookup(jit, dev.textures, index, uv, surf.valid)
+    return Terms(texel(terms.ambient, "ambient"), texel(terms.diffuse, "diffuse"),
+                 texel(terms.specular, "specular"), terms.n_dot_s, terms.shadow)
+
+
+TERMS_RECORD = {"flat": 16, "gouraud": 32}   # floats per triangle in a textured pre-pass's record
+
+
+def terms_record(jit, dev, terms: Terms, method: str):
+    """A textured scene's flat (per-triangle) or Gouraud (per-vertex) ``terms`` as one packet a
+    triangle (TERMS_RECORD floats): ambient, diffuse, specular of the triangle, or of each of
+    its three vertices in turn. The texel multiplies the terms apart, so the pass cannot keep
+    their sum (:func:`gouraud_record`'s colours) as an untextured one does."""
+    parts = (terms.ambient, terms.diffuse, terms.specular)
+    if method == "flat":
+        fields = [x for t in parts for x in t]
+    else:
+        fields = [x for i in dev.faces for t in parts for x in dr.gather(jit.Array3f, t, i)]
+    return packed(jit, fields, TERMS_RECORD[method])
+
+
+def recorded_terms(jit, surf: Surface, record, method: str) -> Terms:
+    """The terms at each sample from its triangle's :func:`terms_record` (one packet load, a select
+    for a wide triangle's): :func:`flat`'s and :func:`gouraud`'s numbers to the bit, without
+    n_dot_s and shadow (None: the image does not need them)."""
+    g = surf.at_triangle(jit.module.ArrayXf, record, shape=TERMS_RECORD[method])
+    if method == "flat":
+        return Terms(_vec(jit, g, 0), _vec(jit, g, 3), _vec(jit, g, 6), None, None)
+    lam = surf.lam
+
+    def interpolate(j):
+        c = [_vec(jit, g, 9 * i + j) for i in range(3)]
+        return c[0] * lam[0] + c[1] * lam[1] + c[2] * lam[2]
+    return Terms(interpolate(0), interpolate(3), interpolate(6), None, None)
 
 
 def flat(jit, surf: Surface, triangle_terms: Terms) -> Terms:
