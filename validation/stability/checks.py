@@ -19,11 +19,27 @@ informational row):
   more, with the reason (an exponent that multiplies rounding by alpha, positions 2 km from the eye);
   a scene with a Phong exponent alpha > 400 on a material with ks > 0 gets rtol >= EXPONENT_RTOL alpha
   (pow(r . b, alpha) multiplies the float32 rounding of r . b by alpha).
+  The model is given what the renderer is given: the vertex positions (eye-relative) and normals
+  rounded to float32 (oracle.held_geometry), so a flat triangle's face normal is the same
+  number on both sides and the check measures the renderer's arithmetic. A sample's ray is
+  float32 too: its direction carries about eps32 of rounding, and Moller-Trumbore's dot products
+  of eye-relative vectors err by as much again (d . U, with U = p0 x e2, errs by about eps32
+  |d| |U|, the change of d . U when d turns by eps32). So each pixel's tolerance also takes the
+  model's own largest change when the sample moves by RAY_ULPS = 2 eps32 of angle (one for the
+  rounding, one for the arithmetic; :func:`ray_rounding`, about 1e-5 pixel at fov 40 and 128 px).
+  That change is negligible on a surface seen face-on; it is what a float32 renderer cannot help
+  where the view grazes a triangle far smaller than the distance to the eye (a real scan's
+  sub-millimetre triangles at its silhouette: the barycentrics move by eps32 t / (cos theta
+  |edge|)), and where a step of the model (n . b = 0, a cone's edge) lies that close to the sample.
 - ``reference finite`` / ``reference non-negative`` / ``reference fireflies`` (per reference
   given): see validation.measure.trust. In a scene with transmission or subsurface scattering the
   fireflies row is informational: unidirectional path tracing through dielectrics finds caustic
   paths rarely, and a smooth dielectric's stand-in (a Phong exponent of 10^4) has sub-pixel
-  highlights; the fireflies are still found and left out of the metrics. A reference that failed
+  highlights; the fireflies are still found and left out of the metrics. Fireflies on a pixel
+  that sees a near-mirror surface (a Phong exponent >= NEAR_MIRROR = 500 with ks > 0, by the
+  native object buffer) are counted in the note and do not fail the row: such a lobe is under 3
+  degrees wide, so a point light's highlight on a curved surface is smaller than a pixel and
+  carried by the few samples that see it (the Cornell box's mirror sphere, Ns 1000). A reference that failed
   to render (ReferenceError on NaN / Inf) is passed as ``reference_error`` and reported as a failed check.
 - ``reference precision: ...`` (informational): validation.stability.limits.
 - the scene's own checks (validation.stability.catalogue, by scene name, for scenes/hard/).
@@ -44,9 +60,10 @@ from typing import Iterable, Mapping
 import numpy as np
 
 import phong
+from phong import camera
 from phong.materials import phong_params
 from phong.scene import MODELS, Scene, SceneError
-from validation.measure.trust import FIREFLY_DOMINANCE, FIREFLY_Z, firefly_report
+from validation.measure.trust import FIREFLY_DOMINANCE, FIREFLY_Z, fireflies, firefly_report
 from validation.stability import oracle
 from validation.stability.catalogue import CASES, FLOAT64_TOLERANCE
 from validation.stability.limits import reference_limits
@@ -54,10 +71,16 @@ from validation.stability.result import Finding, result
 from validation.stability.transforms import without_shadows
 
 __all__ = ["check", "check_refused", "refused_cases", "scene_stability", "reference_checks", "native_checks",
-           "float64_checks", "RTOL", "ATOL"]
+           "float64_checks", "ray_rounding", "RTOL", "ATOL", "RAY_ULPS"]
 
 #: the float64 check's default tolerance: |x32 - x64| <= rtol |x64| + atol max|x64|
 RTOL, ATOL = 2e-4, 2e-5
+#: the sample ray's float32 error, in units of eps32 of angle (module docstring)
+RAY_ULPS = 2.0
+#: a Phong exponent from which a lobe is a near mirror: under 3 degrees wide at half maximum
+#: (sqrt(2 ln 2 / alpha) rad), so a point light's highlight on a curved surface covers a few of
+#: a pixel's samples, and a reference's pixel at its edge is a firefly by the test's definition
+NEAR_MIRROR = 500.0
 #: rtol per unit of Phong exponent (float32 eps 1.2e-7 times alpha, times the few roundings in r . b)
 EXPONENT_RTOL = 5e-7
 
@@ -81,14 +104,26 @@ def _mean_stderr(ref):
     raise TypeError(f"reference: expected a Reference, a Render or (mean, stderr), got {type(ref).__name__}")
 
 
-def reference_checks(reference, label: str = "reference", fireflies_expected: str = "") -> list[Finding]:
-    """Finite, non-negative, no fireflies, for one Mitsuba reference (mean and stderr)."""
+def reference_checks(reference, label: str = "reference", fireflies_expected: str = "",
+                     near_mirror=None) -> list[Finding]:
+    """Finite, non-negative, no fireflies, for one Mitsuba reference (mean and stderr).
+    ``near_mirror``: (H, W) bool of the pixels that see a near-mirror surface (:func:`near_mirror_pixels`),
+    where fireflies are counted but do not fail the row."""
     mean, stderr = _mean_stderr(reference)
     if stderr is None:
         stderr = np.zeros_like(mean)
     rep = firefly_report(mean, stderr)
     where = f"; first at (x, y) = {tuple(rep['pixels'][0])}" if rep["pixels"] else ""
     finite_m = np.where(np.isfinite(mean), mean, 0.0)
+    mirrored = 0
+    if near_mirror is not None and rep["fireflies"] and near_mirror.shape == mean.shape[:2]:
+        ff = fireflies(mean, stderr)
+        mirrored = int((ff & near_mirror).sum())
+    failing = rep["fireflies"] - mirrored
+    note = f"{rep['fireflies']} firefly pixel(s){where}" if rep["fireflies"] else ""
+    if mirrored:
+        note += (f"; {mirrored} on near-mirror surfaces (Phong exponent >= {NEAR_MIRROR:g}; informational: "
+                 "a point light's highlight there is smaller than a pixel, carried by the few samples that see it)")
     return [
         Finding(f"{label} finite", "every pixel of the Mitsuba mean and standard error is finite (pixels)",
               rep["nonfinite"] == 0, rep["nonfinite"], 0, where if rep["nonfinite"] else ""),
@@ -98,10 +133,19 @@ def reference_checks(reference, label: str = "reference", fireflies_expected: st
               f"no isolated pixel > {FIREFLY_Z:g} neighbourhood standard errors above its neighbours and carried by a "
               f"few samples (stderr >= {FIREFLY_DOMINANCE:g} x value); found pixels are left out of the metrics "
               "(worst: excess in standard errors)",
-              None if fireflies_expected else rep["fireflies"] == 0, rep["worst_excess"], FIREFLY_Z,
-              (f"{rep['fireflies']} firefly pixel(s){where}" if rep["fireflies"] else "")
-              + (f" (informational: {fireflies_expected})" if fireflies_expected else "")),
+              None if fireflies_expected else failing == 0, rep["worst_excess"], FIREFLY_Z,
+              note + (f" (informational: {fireflies_expected})" if fireflies_expected else "")),
     ]
+
+
+def near_mirror_pixels(scene: Scene, frame) -> np.ndarray | None:
+    """(H, W) bool: the pixels of a native frame (k = 1, with buffers) whose object's material is a
+    near mirror, a Phong lobe of exponent >= NEAR_MIRROR with ks > 0 (None when there is none)."""
+    near = [i for i, o in enumerate(scene.objects)
+            if (p := phong_params(scene.material(o.material))).alpha >= NEAR_MIRROR and max(p.ks) > 0]
+    if not near or frame is None:
+        return None
+    return np.isin(frame.buffers["object"], near)
 
 
 def _image_and_terms(frame):
@@ -139,12 +183,26 @@ def native_checks(frames: Mapping[str, object] | Iterable, prefix: str = "native
                   "(worst: most negative)", negative == 0, worst_neg, 0.0, note)]
 
 
+def ray_rounding(scene) -> float:
+    """RAY_ULPS eps32 as a displacement of a sample in pixels: in perspective an angle of eps32
+    turns the ray by eps32 (H / 2) / tan(fov / 2) pixels; an orthographic ray's origin (at most
+    the half extents from the eye, in float32) moves by eps32 H / 2 pixels."""
+    v = camera.view(scene.camera, 1)
+    eps = float(np.finfo(np.float32).eps)
+    return RAY_ULPS * eps * (v.height / 2) * (math.sqrt(2) if v.ortho else 1.0 / v.tan_y)
+
+
 def float64_checks(scene: Scene, shadings=("phong", "gouraud", "flat"), models=MODELS,
                    renderer=None) -> list[Finding]:
     """The float32 native image against the float64 numpy model, shadow maps off (the model has
-    none), k = 1, for each shading and model."""
+    none), k = 1, for each shading and model. The model shades the geometry as the renderer holds
+    it (oracle.held_geometry); each pixel's tolerance also takes the model's own change when the
+    sample moves by :func:`ray_rounding` (module docstring)."""
     s = without_shadows(scene)
     r = renderer or phong.Renderer(s)
+    geo = oracle.held_geometry(s)
+    delta = ray_rounding(s)
+    moves = [(delta, 0.0), (-delta, 0.0), (0.0, delta), (0.0, -delta)]
     out = []
     for shading in shadings:
         rtol, atol, share, why = FLOAT64_TOLERANCE.get(
@@ -152,13 +210,17 @@ def float64_checks(scene: Scene, shadings=("phong", "gouraud", "flat"), models=M
         need, because = _exponent_rtol(scene)
         if need > rtol:
             rtol, why = need, "; ".join(x for x in (why, because) if x)
+        # flat shading without textures does not depend on where the sample lies on its triangle
+        moved = moves if shading != "flat" or geo.uv is not None else []
         for model in models:
             f = r.render(shading, model, 1, buffers=True)
             with np.errstate(all="ignore"):
-                expected = oracle.shade(s, f.buffers["triangle"], shading, model)
+                expected, *around = oracle.shade(s, f.buffers["triangle"], shading, model, geo,
+                                                 [(0.0, 0.0)] + moved)
+                change = np.maximum.reduce([np.abs(a - expected) for a in around]) if around else 0.0
             x = f.image.astype(np.float64)
             scale = float(np.nanmax(np.abs(expected), initial=0.0))
-            tol = rtol * np.abs(expected) + atol * scale
+            tol = rtol * np.abs(expected) + atol * scale + change
             with np.errstate(all="ignore"):
                 ratio = np.where(tol > 0, np.abs(x - expected) / np.where(tol > 0, tol, 1.0),
                                  np.where(np.abs(x - expected) > 0, np.inf, 0.0))
@@ -167,8 +229,8 @@ def float64_checks(scene: Scene, shadings=("phong", "gouraud", "flat"), models=M
             beyond = int((ratio > 1).sum())
             allowed = int(math.floor(share * max(int(lit.sum()), 1)))
             worst = float(ratio.max()) if ratio.size else 0.0
-            what = (f"{shading} / {model}: |x32 - x64| <= {rtol:g} |x64| + {atol:g} max|x64| (worst: error / tolerance)"
-                    + (f"; {why}" if why else ""))
+            what = (f"{shading} / {model}: |x32 - x64| <= {rtol:g} |x64| + {atol:g} max|x64| + the model's change "
+                    f"over {delta:.2g} pixel (worst: error / tolerance)" + (f"; {why}" if why else ""))
             note = f"{beyond} pixel(s) beyond the tolerance, {allowed} allowed" if beyond else ""
             out.append(Finding(f"float64 {shading} {model}", what, beyond <= allowed, worst, 1.0, note))
     return out
@@ -213,7 +275,8 @@ def check(scene: Scene, frames: Mapping[str, object] | None = None, reference=No
     if reference is not None:
         refs = reference.items() if isinstance(reference, Mapping) else [("reference", reference)]
         for label, ref in refs:
-            guarded(f"{label}", lambda label=label, ref=ref: reference_checks(ref, label, fireflies_expected))
+            guarded(f"{label}", lambda label=label, ref=ref: reference_checks(
+                ref, label, fireflies_expected, near_mirror_pixels(scene, own.get("phong/physical"))))
     if reference_error is not None:
         checks.append(Finding("reference renders", "Mitsuba returned a finite image", False,
                             note=f"{type(reference_error).__name__}: {reference_error}"))

@@ -10,6 +10,7 @@ the radiance each shading should produce there.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -30,17 +31,29 @@ def distance(v):
     return np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-150)
 
 
-def pixel_rays(scene):
+def pixel_rays(scene, offset=(0.0, 0.0)):
+    """The pixels' unit ray directions (H, W, 3), through their centres moved by ``offset`` pixels."""
     v = camera.view(scene.camera, 1)
     j, i = np.mgrid[0:v.height, 0:v.width]
-    return camera.ray_direction(v, i + 0.5, j + 0.5)  # (H, W, 3)
+    return camera.ray_direction(v, i + 0.5 + offset[0], j + 0.5 + offset[1])  # (H, W, 3)
 
 
-def pixel_origins(scene):
+def pixel_origins(scene, offset=(0.0, 0.0)):
     """The pixels' ray origins (H, W, 3): the eye, or the image plane of an orthographic camera."""
     v = camera.view(scene.camera, 1)
     j, i = np.mgrid[0:v.height, 0:v.width]
-    return camera.ray_origin(v, i + 0.5, j + 0.5)
+    return camera.ray_origin(v, i + 0.5 + offset[0], j + 0.5 + offset[1])
+
+
+def held_geometry(scene, geo=None):
+    """The scene's geometry as the float32 renderer holds it: eye-relative positions and the
+    normals rounded to float32 (phong.render uploads them so), back in world space in float64.
+    What the renderer is given is then the oracle's input too: the comparison measures its
+    arithmetic, not the rounding of its inputs."""
+    geo = geo or geometry.scene_geometry(scene)
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    p = (geo.positions - eye).astype(np.float32).astype(np.float64) + eye
+    return dataclasses.replace(geo, positions=p, normals=geo.normals.astype(np.float32).astype(np.float64))
 
 
 def toward_eye(scene, p):
@@ -152,15 +165,27 @@ def material_arrays(scene, geo, obj):
     return kd, ks, alpha, ka
 
 
-def shade(scene, triangle, shading="phong", model="physical"):
-    """Expected (H, W, 3) radiance for the pixels whose triangle is known (-1: background)."""
-    geo = geometry.scene_geometry(scene)
-    d, o = pixel_rays(scene), pixel_origins(scene)
+def shade(scene, triangle, shading="phong", model="physical", geo=None, offsets=None):
+    """Expected (H, W, 3) radiance for the pixels whose triangle is known (-1: background).
+
+    geo: the geometry to shade (default: the scene's, exact; :func:`held_geometry`: as the
+    renderer holds it); offsets: [(dx, dy), ...] pixels: then (len(offsets), H, W, 3), each
+    pixel seen through its centre moved by each offset, on the plane of the same triangle."""
+    if offsets is None:
+        return _shade(scene, triangle, shading, model, geo, [(0.0, 0.0)])[0]
+    return _shade(scene, triangle, shading, model, geo, offsets)
+
+
+def _shade(scene, triangle, shading, model, geo, offsets):
+    geo = geo or geometry.scene_geometry(scene)
     mask = triangle >= 0
-    tri = triangle[mask]
+    tri1 = triangle[mask]
+    d = np.concatenate([pixel_rays(scene, off)[mask] for off in offsets])
+    o = np.concatenate([pixel_origins(scene, off)[mask] for off in offsets])
+    tri = np.tile(tri1, len(offsets))
     f = geo.faces[tri]
     P, N = geo.positions, geo.normals
-    lam, dist = intersect(o[mask], d[mask], P[f[:, 0]], P[f[:, 1]], P[f[:, 2]])
+    lam, dist = intersect(o, d, P[f[:, 0]], P[f[:, 1]], P[f[:, 2]])
     # as the renderer: positions on the triangle's plane, barycentrics clamped to the triangle
     # (a sample may lie up to 1/32 sample outside it after snapping)
     u = np.clip(lam[:, 1], 0, 1)
@@ -168,30 +193,33 @@ def shade(scene, triangle, shading="phong", model="physical"):
     lam = np.stack([1 - u - v, u, v], -1)[..., None]
     ng = unit(np.cross(P[f[:, 1]] - P[f[:, 0]], P[f[:, 2]] - P[f[:, 0]]))
     obj = geo.face_object[tri]
-    out = np.zeros(triangle.shape + (3,))
     if shading == "phong":
-        p = o[mask] + dist[:, None] * d[mask]
+        p = o + dist[:, None] * d
         n = np.sum(lam * N[f], 1)
         # an interpolated normal of zero length (vertex normals that cancel) falls back to the
         # face normal, as in the renderer
         n = np.where(np.linalg.norm(n, axis=-1, keepdims=True) > 1e-12, unit(n), ng)
-        terms = reflect(scene, p, n, ng, -d[mask], material_arrays(scene, geo, obj), model)
+        terms = reflect(scene, p, n, ng, -d, material_arrays(scene, geo, obj), model)
     elif shading == "gouraud":
         vobj = np.repeat(np.arange(len(geo.meshes)), [m.positions.shape[0] for m in geo.meshes])
         vt = reflect(scene, P, N, N, toward_eye(scene, P), material_arrays(scene, geo, vobj), model)
         terms = [np.sum(lam * c[f], 1) for c in vt]
-    else:
-        c = P[geo.faces].mean(1)
-        fng = unit(np.cross(P[geo.faces[:, 1]] - P[geo.faces[:, 0]], P[geo.faces[:, 2]] - P[geo.faces[:, 0]]))
-        tt = reflect(scene, c, fng, fng, toward_eye(scene, c), material_arrays(scene, geo, geo.face_object), model)
-        terms = [x[tri] for x in tt]
+    else:   # once per triangle seen: centroid, face normal
+        seen, at = np.unique(tri, return_inverse=True)
+        F = geo.faces[seen]
+        c = P[F].mean(1)
+        fng = unit(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]))
+        tt = reflect(scene, c, fng, fng, toward_eye(scene, c), material_arrays(scene, geo, geo.face_object[seen]),
+                     model)
+        terms = [x[at.reshape(-1)] for x in tt]
     if geo.uv is not None:
         uv = np.sum(lam * geo.uv[f], 1)
         # each term times its coefficient's texel at the pixel: for Gouraud the interpolated
         # lighting, for flat the triangle's, modulated per pixel as the renderer does
         terms = [t * texel_factor(scene, obj, uv, slot)
                  for t, slot in zip(terms, ("ambient", "diffuse", "specular"), strict=True)]
-    out[mask] = terms[0] + terms[1] + terms[2]
+    out = np.zeros((len(offsets),) + triangle.shape + (3,))
+    out[:, mask] = (terms[0] + terms[1] + terms[2]).reshape(len(offsets), -1, 3)
     return out
 
 
