@@ -303,15 +303,34 @@ def _numbers(r: _Reader, k: str) -> list[float]:
     return [_check_number(r, f"{k}[{i}]", x, None, None, False) for i, x in enumerate(v)]
 
 
-def _texture(r: _Reader) -> textures.TextureMap:
+def _texture(r: _Reader, raw: bool = False) -> textures.TextureMap:
     """``{ texture = "file", filter = "bilinear", wrap = "repeat", raw = false }``, the file relative
-    to the scene file, read and checked now."""
+    to the scene file, read and checked now (``raw``: the default of ``raw``)."""
     rel = r.string("texture", required=True)
     path = (Path(r.file).parent / rel) if r.file else Path(rel)
     t = dict(filter=r.string("filter", "bilinear", choices=textures.FILTERS),
-             wrap=r.string("wrap", "repeat", choices=textures.WRAPS), raw=r.boolean("raw", False))
+             wrap=r.string("wrap", "repeat", choices=textures.WRAPS), raw=r.boolean("raw", raw))
     r.done()
     return textures.load(path, **t, file=r.file, key=r.key("texture"))
+
+
+def _exponent(r: _Reader) -> dict:
+    """A phong material's ``exponent``: a number in [0, MAX_EXPONENT], or a grey map scaled to a
+    range, ``{ texture = "gloss.png", range = [lo, hi], filter, wrap, raw = true }`` (phong.textures):
+    the Material fields ``exponent`` (the map's mean grey's), ``exponent_map``, ``exponent_range``."""
+    if not isinstance(r.raw("exponent"), dict):
+        return {"exponent": r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT)}
+    sub = r.sub("exponent")
+    bounds = _numbers(sub, "range")
+    if len(bounds) != 2:
+        sub.fail("range", f"expected [lo, hi], two exponents, got {len(bounds)} number(s)")
+    lo, hi = bounds
+    if not 0.0 <= lo <= hi <= MAX_EXPONENT:
+        sub.fail("range", f"expected 0 <= lo <= hi <= {_limit(MAX_EXPONENT)}, got [{lo:g}, {hi:g}]")
+    tex = _texture(sub, raw=True)
+    m = Material("", exponent_range=(lo, hi))
+    return {"exponent": float(textures.exponent_of(m, textures.mean_grey(tex))), "exponent_map": tex,
+            "exponent_range": (lo, hi)}
 
 
 def _colour_or_map(r: _Reader, k: str, default):
@@ -447,7 +466,7 @@ def _material(r: _Reader, media: dict[str, Medium]) -> Material:
         m = _dielectric(r, name, bsdf, media)
     elif bsdf == "phong":
         m = Material(name, bsdf, diffuse=colour("diffuse", (0.5,) * 3), specular=colour("specular", (0.0,) * 3),
-                     exponent=r.number("exponent", 1.0, lo=0.0, hi=MAX_EXPONENT), ambient=colour("ambient", None))
+                     ambient=colour("ambient", None), **_exponent(r))
     elif bsdf == "diffuse":
         m = Material(name, bsdf, diffuse=_albedo(r, colour("diffuse", (0.5,) * 3)), ambient=colour("ambient", None))
     elif bsdf == "principled":
@@ -678,6 +697,8 @@ def _check_radiance(scene: Scene, file) -> None:
     for where, light in emitters:
         key = next(k for k in ("intensity", "irradiance", "radiance") if hasattr(light, k))
         value = max(getattr(light, key))
+        if peak <= 0:        # black materials reflect nothing: no product to overflow
+            return
         limit = MAX_RADIANCE / peak / (math.pi if key == "radiance" else 1.0)
         if value > limit:
             raise SceneError(file, f"{where}.{key}", f"expected at most {limit:.3g} with material {name!r} (its peak "

@@ -225,7 +225,7 @@ def material_digest(m: Material) -> str:
     """SHA-256 (hex) of what defines a material's BSDF: every field but its name and ``ambient``
     (which no BSDF sees), as canonical JSON. Two materials with the same BSDF share their fit; a
     textured material's is that of its textures' means (the fit's)."""
-    skip = ("name", "ambient", "diffuse_map", "specular_map", "ambient_map")
+    skip = ("name", "ambient", "diffuse_map", "specular_map", "ambient_map", "exponent_map", "exponent_range")
     if m.bsdf != "principled":
         skip += ("metallic", "roughness")        # only principled has them: the other digests stay as they were
     fields = {k: v for k, v in dataclasses.asdict(m.untextured).items() if k not in skip}

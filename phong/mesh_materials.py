@@ -30,9 +30,14 @@ def _phong(name: str, m: objmtl.MtlMaterial, scene_file, key: str) -> Material:
         maps["diffuse_map"] = textures.load(m.map_kd, file=scene_file, key=key)
     if m.map_ks is not None:
         maps["specular_map"] = textures.load(m.map_ks, file=scene_file, key=key)
+    exponent = m.ns
+    if m.map_ns is not None:     # a grey map of the exponent, times Ns (the MTL convention): the range [0, Ns]
+        maps["exponent_map"] = textures.load(m.map_ns, raw=True, file=scene_file, key=key)
+        maps["exponent_range"] = (0.0, m.ns)
+        exponent = m.ns * textures.mean_grey(maps["exponent_map"])
     return Material(name, "phong", diffuse=maps["diffuse_map"].mean if "diffuse_map" in maps else m.kd,
                     specular=maps["specular_map"].mean if "specular_map" in maps else m.ks,
-                    exponent=m.ns, ambient=m.ka, **maps)
+                    exponent=exponent, ambient=m.ka, **maps)
 
 
 def expand(obj: Object, scene_file, key: str, materials: dict, warn) -> tuple[list[Object], list[AreaLight]]:

@@ -14,7 +14,7 @@ own MTL parser (``trimesh.exchange.obj.parse_mtl``, full float precision). The k
 ``illum``   read; every model is taken as illum 2 (Phong), others named in a warning
 ``map_Kd``  a texture of kd (sRGB), relative to the MTL file
 ``map_Ks``  a texture of ks (sRGB)
-``map_Ns``  named in a warning and ignored (an exponent map)
+``map_Ns``  an exponent map (a grey map, raw): alpha = Ns g at a texel of grey g, the range [0, Ns]
 ==========  ==================================================================================
 
 Other keys (``Ni``, ``Tf``, ``Tr``, ``bump``, ...) are named in a warning and ignored. The
@@ -62,6 +62,7 @@ class MtlMaterial:
     illum: int = 2
     map_kd: Path | None = None
     map_ks: Path | None = None
+    map_ns: Path | None = None
     ignored: tuple[str, ...] = ()
 
 
@@ -165,7 +166,7 @@ def read_materials(obj_path, warn) -> dict[str, MtlMaterial]:
         ignored = sorted({k for m in out.values() for k in m.ignored})
         if ignored:
             warn(f"{mtl}: ignored MTL keys {', '.join(ignored)} (the Phong model reads Ka Kd Ks Ns Ke d illum "
-                 "map_Kd map_Ks)")
+                 "map_Kd map_Ks map_Ns)")
     return out
 
 
@@ -230,10 +231,9 @@ def _material(name: str, raw: dict, mtl: Path, text: bytes, warn) -> MtlMaterial
         f = _map(text, name, key, mtl)
         if f is None:
             continue
-        if key == "map_Ns":
-            warn(f"{mtl}: material {name!r}: map_Ns (an exponent map) ignored")
-        elif not f.is_file():
+        if not f.is_file():
             warn(f"{f}: texture file not found ({key} of material {name!r} in {mtl.name}); no texture")
         else:
             maps[key.lower()] = f
-    return MtlMaterial(name, kd, ks, ns, ka, ke, d, illum, maps.get("map_kd"), maps.get("map_ks"), tuple(ignored))
+    return MtlMaterial(name, kd, ks, ns, ka, ke, d, illum, maps.get("map_kd"), maps.get("map_ks"), maps.get("map_ns"),
+                       tuple(ignored))

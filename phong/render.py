@@ -93,7 +93,10 @@ class DeviceScene:
     planes: shading.Planes | None = None   # per triangle: what a sample's barycentrics and normal need
     uv: object = None            # Array2f per vertex, when a material is textured
     textures: tuple = ()         # Dr.Jit Texture2f of each distinct texture (phong.textures.device_texture)
-    texture_index: dict | None = None   # slot ("diffuse", "specular", "ambient") -> UInt32 per object, ~0: none
+    texture_index: dict | None = None   # slot (diffuse, specular, ambient, exponent) -> UInt32 per object, ~0: none
+    exponent_lo: object = None   # Float per object: an exponent map's range, lo and hi - lo (phong.textures)
+    exponent_span: object = None
+    exponent_maps: bool = False  # whether any object's exponent is a map
 
 
 @dataclass
@@ -133,16 +136,21 @@ def _texture_arrays(jit, scene: Scene, geo: geometry.SceneGeometry) -> dict:
     and each object's texture per slot."""
     if geo.uv is None:
         return {}
-    maps, index = [], {slot: [] for slot in textures.SLOTS}
+    maps, index = [], {slot: [] for slot in (*textures.SLOTS, "exponent")}
     for o in scene.objects:
-        for slot, t in textures.slots(scene.material(o.material)).items():
+        m = scene.material(o.material)
+        for slot, t in {**textures.slots(m), "exponent": m.exponent_map}.items():
             if t is not None and t not in maps:
                 maps.append(t)
             index[slot].append(maps.index(t) if t is not None else 0xFFFF_FFFF)
+    ranges = np.array([scene.material(o.material).exponent_range or (0.0, 0.0) for o in scene.objects])
     uv = np.ascontiguousarray(geo.uv, dtype=np.float32)
     return dict(uv=jit.Array2f(jit.Float(uv[:, 0]), jit.Float(uv[:, 1])),
                 textures=tuple(textures.device_texture(jit, t) for t in maps),
-                texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()})
+                texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()},
+                exponent_lo=jit.Float(ranges[:, 0].astype(np.float32)),
+                exponent_span=jit.Float((ranges[:, 1] - ranges[:, 0]).astype(np.float32)),
+                exponent_maps=any(i != 0xFFFF_FFFF for i in index["exponent"]))
 
 
 def _upload(jit, scene: Scene, geo: geometry.SceneGeometry, enabled: effects.Effects, params: dict,

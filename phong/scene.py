@@ -188,15 +188,20 @@ class Material:
     diffuse_map: object = None
     specular_map: object = None
     ambient_map: object = None
+    # a grey map of the exponent (phong): alpha = lo + (hi - lo) g at a texel of grey value g;
+    # ``exponent`` above is then that of the map's mean grey
+    exponent_map: object = None
+    exponent_range: tuple[float, float] | None = None
 
     @property
     def textured(self) -> bool:
-        return any(t is not None for t in (self.diffuse_map, self.specular_map, self.ambient_map))
+        return any(t is not None for t in (self.diffuse_map, self.specular_map, self.ambient_map, self.exponent_map))
 
     @property
     def untextured(self) -> "Material":
         """The material with each texture replaced by its mean colour (what a fit sees)."""
-        return replace(self, diffuse_map=None, specular_map=None, ambient_map=None) if self.textured else self
+        return (replace(self, diffuse_map=None, specular_map=None, ambient_map=None, exponent_map=None,
+                        exponent_range=None) if self.textured else self)
 
     @property
     def transmissive(self) -> bool:

@@ -296,10 +296,13 @@ def material(jit, dev, obj, active):
     return g(dev.ka, jit.Array3f), g(dev.kd, jit.Array3f), g(dev.ks, jit.Array3f), alpha
 
 
-def evaluate(jit, dev, p, n, ng, b, obj, model: str, active) -> Terms:
+def evaluate(jit, dev, p, n, ng, b, obj, model: str, active, uv=None) -> Terms:
     """The model's terms at points p with shading normal n, geometric normal ng and direction b
-    to the eye; ``shadow`` averages E over the channels."""
+    to the eye; ``shadow`` averages E over the channels. ``uv``: the points' texture coordinates,
+    where an object's exponent is a map (phong.textures.exponent_lookup)."""
     ka, kd, ks, alpha = material(jit, dev, obj, active)
+    if dev.exponent_maps and uv is not None:
+        alpha = textures.exponent_lookup(jit, dev, obj, uv, active, alpha)
     effects = dev.effects
     zero = jit.Array3f(0.0)
     facing = active & (dr.dot(n, b) > 0.0)
@@ -362,7 +365,8 @@ def _area(jit, light, p, ng, model, add, acc):
 
 def phong(jit, dev, surf: Surface, model) -> Terms:
     """The model per sample, at the interpolated position and normal."""
-    return evaluate(jit, dev, surf.p, surf.n, surf.ng, surf.b, surf.obj, model, surf.valid)
+    return evaluate(jit, dev, surf.p, surf.n, surf.ng, surf.b, surf.obj, model, surf.valid,
+                    surf.uv if dev.exponent_maps else None)
 
 
 def _toward_eye(jit, view, p, fallback):
@@ -373,10 +377,11 @@ def _toward_eye(jit, view, p, fallback):
 
 
 def gouraud_vertices(jit, dev, model, view=None) -> Terms:
-    """The model at every vertex (vertex normal, b towards the eye)."""
+    """The model at every vertex (vertex normal, b towards the eye; an exponent map at the vertex's uv)."""
     p, n = dev.positions, dev.normals
     b = _toward_eye(jit, view, p, n)
-    return evaluate(jit, dev, p, n, n, b, dev.vertex_object, model, jit.Bool(True))
+    return evaluate(jit, dev, p, n, n, b, dev.vertex_object, model, jit.Bool(True),
+                    dev.uv if dev.exponent_maps else None)
 
 
 def gouraud(jit, surf: Surface, vertex_terms: Terms) -> Terms:
@@ -388,12 +393,16 @@ def gouraud(jit, surf: Surface, vertex_terms: Terms) -> Terms:
 
 
 def flat_triangles(jit, dev, model, view=None) -> Terms:
-    """The model once per triangle: centroid, face normal."""
+    """The model once per triangle: centroid, face normal (an exponent map at the centroid's uv)."""
     p = [dr.gather(jit.Array3f, dev.positions, dev.faces[c]) for c in range(3)]
     centroid = (p[0] + p[1] + p[2]) * (1.0 / 3.0)
     ng = _normalize(dr.cross(p[1] - p[0], p[2] - p[0]), jit.Array3f(0, 0, 1))
     b = _toward_eye(jit, view, centroid, ng)
-    return evaluate(jit, dev, centroid, ng, ng, b, dev.face_object, model, jit.Bool(True))
+    uv = None
+    if dev.exponent_maps:
+        c = [dr.gather(jit.Array2f, dev.uv, f) for f in dev.faces]
+        uv = (c[0] + c[1] + c[2]) * (1.0 / 3.0)
+    return evaluate(jit, dev, centroid, ng, ng, b, dev.face_object, model, jit.Bool(True), uv)
 
 
 def textured(jit, dev, surf: Surface, terms: Terms) -> Terms:

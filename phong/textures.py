@@ -23,6 +23,16 @@ bottom (OpenGL's), as (u, 1 - v), as Mitsuba's OBJ loader does. The lookup of a 
 Dr.Jit's ``Texture2f`` at position (u W, v H) in texels, texel centres at half-integers: the
 function Mitsuba's ``bitmap`` evaluates, so both renderers filter and wrap alike.
 
+An exponent map (a ``phong`` material's ``exponent = { texture = "gloss.png", range = [lo, hi] }``)
+is a grey map of the Phong exponent: at a texel of grey value g (the mean of its channels, in
+[0, 1]; ``raw`` is true by default, the map holds numbers, not colours),
+
+    alpha = lo + (hi - lo) g,
+
+looked up per sample in Phong shading, at each vertex in Gouraud shading (the model is evaluated
+there) and at the centroid's uv in flat shading (likewise); Mitsuba's ``bitmap`` of the same file
+gives the reference's phong plugin its alpha at each hit the same way.
+
 Images are decoded once per content (the SHA-256 of the file's bytes and ``raw``); a
 :class:`TextureMap` carries that digest and the image's mean colour, which is what every part of
 the harness that cannot see texels (regions, fits, the atlas) takes for the material's colour.
@@ -213,6 +223,17 @@ def per_texel(params, m):
                                ka=scaled(params.ka, s["ambient"]))
 
 
+def exponent_of(m, grey):
+    """alpha = lo + (hi - lo) g of an exponent map's grey value(s) g (numpy) in material ``m``."""
+    lo, hi = m.exponent_range
+    return lo + (hi - lo) * np.asarray(grey, dtype=np.float64)
+
+
+def mean_grey(tex: TextureMap) -> float:
+    """The mean over the texels of their grey value (the mean of the channels)."""
+    return float(np.mean(tex.mean))
+
+
 # --------------------------------------------------------------------------- on the device
 
 def device_texture(jit, tex: TextureMap):
@@ -223,6 +244,18 @@ def device_texture(jit, tex: TextureMap):
     wrap_mode = {"repeat": dr.WrapMode.Repeat, "clamp": dr.WrapMode.Clamp, "mirror": dr.WrapMode.Mirror}[tex.wrap]
     return jit.module.Texture2f(jit.TensorXf(np.ascontiguousarray(texels(tex))), use_accel=False,
                                 filter_mode=filter_mode, wrap_mode=wrap_mode)
+
+
+def exponent_lookup(jit, dev, obj, uv, active, alpha):
+    """alpha at points of objects ``obj`` with texture coordinates ``uv``: lo + (hi - lo) g from
+    each object's exponent map (grey value g, the mean of the texel's channels), ``alpha`` (the
+    material's) where the object has none."""
+    import drjit as dr
+    index = dr.gather(jit.UInt32, dev.texture_index["exponent"], obj, active)
+    c = lookup(jit, dev.textures, index, uv, active)
+    lo = dr.gather(jit.Float, dev.exponent_lo, obj, active)
+    span = dr.gather(jit.Float, dev.exponent_span, obj, active)
+    return dr.select(index != 0xFFFF_FFFF, dr.fma(span, (c[0] + c[1] + c[2]) * (1.0 / 3.0), lo), alpha)
 
 
 def lookup(jit, device_textures: list, index, uv, active):

@@ -6,9 +6,11 @@ Phong model's mapped coefficients (phong.materials.phong_params):
 
 - **OBJ + MTL** (``NAME.obj``, ``NAME.mtl``): positions, normals and uv (v as OBJ's, up) at 17
   significant digits; per material ``Kd Ks Ns Ka`` and ``illum 2``, a texture as ``map_Kd`` /
-  ``map_Ks`` (the image copied beside the MTL). A rectangle area light is a quad of a material
-  with ``Ke`` = its radiance (read back as that light: phong.objmtl); the other lights and the
-  camera, which OBJ cannot hold, go to the side-car ``NAME.lights.json`` (the scene-file tables).
+  ``map_Ks`` (the image copied beside the MTL), an exponent map of range [0, hi] as ``map_Ns`` with
+  ``Ns`` = hi (MTL's convention; another range has no MTL form and is written as its mean).
+  A rectangle area light is a quad of a material with ``Ke`` = its radiance (read back as that
+  light: phong.objmtl); the other lights and the camera, which OBJ cannot hold, go to the
+  side-car ``NAME.lights.json`` (the scene-file tables).
 - **glTF** (``NAME.glb``, through trimesh, the JSON completed here): each material as
   metallic-roughness, ``baseColorFactor`` = kd, ``metallicFactor`` = 0, ``roughnessFactor`` =
   (2 / (alpha + 2))^(1/4) (the inverse of phong.materials.principled_params' exponent), and
@@ -106,9 +108,13 @@ def write_obj(scene: Scene, out) -> list[Path]:
 
 def _mtl_material(name: str, m, out: Path, copied: dict) -> list[str]:
     p = phong_params(m)
-    lines = [f"newmtl {name}", f"Kd {_f(*p.kd)}", f"Ks {_f(*p.ks)}", f"Ns {_f(p.alpha)}", f"Ka {_f(*p.ka)}",
+    # an exponent map of range [0, hi] is MTL's map_Ns times Ns = hi; another range has no MTL form (its mean)
+    by_map = m.exponent_map is not None and m.exponent_range[0] == 0
+    ns = m.exponent_range[1] if by_map else p.alpha
+    lines = [f"newmtl {name}", f"Kd {_f(*p.kd)}", f"Ks {_f(*p.ks)}", f"Ns {_f(ns)}", f"Ka {_f(*p.ka)}",
              "illum 2"]
-    for key, t in (("map_Kd", m.diffuse_map), ("map_Ks", m.specular_map)):
+    maps = (("map_Kd", m.diffuse_map), ("map_Ks", m.specular_map), ("map_Ns", m.exponent_map if by_map else None))
+    for key, t in maps:
         if t is not None:
             lines.append(f"{key} {_copy_texture(t, out, copied)}")
     return lines + [""]

@@ -124,7 +124,7 @@ def absolute(scene: Scene) -> Scene:
                                source=dataclasses.replace(scene.source, file=_abs(scene.source.file)))
 
 
-_MAPS = ("diffuse_map", "specular_map", "ambient_map")
+_MAPS = ("diffuse_map", "specular_map", "ambient_map", "exponent_map")
 
 
 def _absolute_maps(m):

@@ -123,6 +123,24 @@ def test_a_textured_mtl_material(box):
     assert shiny.diffuse == pytest.approx((1.0, 1.0, 1.0))
 
 
+def test_map_ns_is_an_exponent_map_times_ns(box, tmp_path):
+    """MTL's map_Ns (a grey map, raw) times Ns: the range [0, Ns]; written back as map_Ns with Ns."""
+    from PIL import Image
+
+    from phong import writers
+    Image.fromarray(np.array([[0, 255]], np.uint8), "L").save(box / "gloss.png")
+    (box / "box.mtl").write_bytes(MTL.replace("map_Kd missing.png", "map_Ns gloss.png").encode())
+    s = _scene(box)
+    shiny = next(s.material(o.material) for o in s.objects if o.part == "shiny")
+    assert shiny.exponent_map.path == box / "gloss.png" and shiny.exponent_map.raw
+    assert shiny.exponent_range == (0.0, 250.0) and shiny.exponent == pytest.approx(125.0)
+    (ignored,) = [w for w in s.warnings if "ignored MTL keys" in w]
+    assert ignored.split("ignored MTL keys ")[1].split(" (")[0] == "ni"      # map_Ns is read
+    mtl = writers.write_obj(s, tmp_path / "out")[1].read_text()
+    (block,) = [b for b in mtl.split("newmtl ") if "map_Ns" in b]
+    assert "\nNs 250\n" in block and block.rstrip().endswith("gloss.png")
+
+
 def test_relative_indices_rewritten_as_absolute():
     text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 0 0 1\nvt 0 0\nf 1/-1 2/-1 -1/-1\n"
     assert objmtl.normalized_obj(text) == b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 0 0 1\nvt 0 0\nf 1/1 2/1 4/1\n"

@@ -10,8 +10,13 @@ Blinn-Phong (``blinnphong``).
    - |float| or RGB list
    - ks, the specular albedo at normal incidence, linear RGB, in [0, 1]. (Default: 0.2)
  * - exponent
+   - |float| or texture
+   - alpha >= 0, the exponent (unitless; 0 = broad, 1e4 = near mirror). (Default: 30). A texture
+     (a grey ``bitmap``, raw) is an exponent map: alpha = exponent_lo + (exponent_hi - exponent_lo) g
+     at each hit, g the mean of the texel's channels
+ * - exponent_lo, exponent_hi
    - |float|
-   - alpha >= 0, the exponent (unitless; 0 = broad, 1e4 = near mirror). (Default: 30)
+   - the range an exponent map is scaled to (Default: 0 and 1000)
 
 All three are exposed by ``mi.traverse`` (``diffuse``, ``specular``, ``exponent``).
 
@@ -112,7 +117,14 @@ def _define() -> dict[str, type]:
             mi.BSDF.__init__(self, props)
             self.kd = _color(props, "diffuse", self.plugin)
             self.ks = _color(props, "specular", self.plugin)
-            alpha = float(props.get("exponent", DEFAULTS["exponent"]))
+            alpha = props.get("exponent", DEFAULTS["exponent"])
+            self.alpha_map = alpha if isinstance(alpha, mi.Texture) else None
+            if self.alpha_map is not None:
+                lo, hi = float(props.get("exponent_lo", 0.0)), float(props.get("exponent_hi", 1000.0))
+                if not 0 <= lo <= hi < float("inf"):
+                    raise ValueError(f"{self.plugin}: expected 0 <= exponent_lo <= exponent_hi, got {lo}, {hi}")
+                alpha, self.alpha_span = lo, mi.Float(hi - lo)
+            alpha = float(alpha)
             if not 0 <= alpha < float("inf"):
                 raise ValueError(f"{self.plugin}: 'exponent' must be a finite number >= 0, got {alpha}")
             self.alpha = mi.Float(alpha)
@@ -124,13 +136,20 @@ def _define() -> dict[str, type]:
 
         # -- the lobe (each plugin's own) -------------------------------------------
 
-        def _lobe(self, b, s):
+        def _lobe(self, b, s, alpha):
             """(the specular lobe's f / ks, its sampling density over solid angle) at local b, s."""
             raise NotImplementedError
 
-        def _sample_lobe(self, b, sample2):
+        def _sample_lobe(self, b, sample2, alpha):
             """A direction s drawn from the specular lobe's sampling density, for local b."""
             raise NotImplementedError
+
+        def _alpha(self, si, active):
+            """The exponent at the hit: the number, or lo + (hi - lo) g of the exponent map's grey g."""
+            if self.alpha_map is None:
+                return self.alpha
+            c = self.alpha_map.eval(si, active)
+            return dr.fma(self.alpha_span, (c.x + c.y + c.z) * (1.0 / 3.0), self.alpha)
 
         # -- the model -------------------------------------------------------------
 
@@ -152,7 +171,7 @@ def _define() -> dict[str, type]:
             b, s = si.wi, wo
             cos_b, cos_s = mi.Frame3f.cos_theta(b), mi.Frame3f.cos_theta(s)
             active = active & (cos_b > 0) & (cos_s > 0)
-            spec, pdf_spec = self._lobe(b, s)
+            spec, pdf_spec = self._lobe(b, s, self._alpha(si, active))
             kd, ks = self._coefficients(ctx, si, active)
             w_d, w_s = (kd.x + kd.y + kd.z) / 3, (ks.x + ks.y + ks.z) / 3
 
@@ -183,7 +202,8 @@ def _define() -> dict[str, type]:
             diffuse = sample1 < p_d
 
             bs = dr.zeros(mi.BSDFSample3f)
-            bs.wo = dr.select(diffuse, mi.warp.square_to_cosine_hemisphere(sample2), self._sample_lobe(si.wi, sample2))
+            bs.wo = dr.select(diffuse, mi.warp.square_to_cosine_hemisphere(sample2),
+                              self._sample_lobe(si.wi, sample2, self._alpha(si, active)))
             value, bs.pdf = self._eval_pdf(ctx, si, bs.wo, active)
             bs.eta = 1.0
             bs.sampled_component = dr.select(diffuse, mi.UInt32(0), mi.UInt32(1))
@@ -199,7 +219,8 @@ def _define() -> dict[str, type]:
             for name, value in (("diffuse", self.kd), ("specular", self.ks)):
                 if not isinstance(value, mi.Texture):      # a texture's texels are its own
                     callback.put(name, value, mi.ParamFlags.Differentiable)
-            callback.put("exponent", self.alpha, mi.ParamFlags.Differentiable)
+            if self.alpha_map is None:
+                callback.put("exponent", self.alpha, mi.ParamFlags.Differentiable)
 
         def parameters_changed(self, keys):
             # Opaque: a new value reuses the compiled kernels instead of baking in literals.
@@ -214,28 +235,28 @@ def _define() -> dict[str, type]:
 
         plugin = "phong"
 
-        def _lobe(self, b, s):
-            lobe = _pow(dr.dot(mi.reflect(s), b), self.alpha)  # max(0, r . b)^alpha
-            return (self.alpha + 2) * dr.inv_two_pi * lobe, (self.alpha + 1) * dr.inv_two_pi * lobe
+        def _lobe(self, b, s, alpha):
+            lobe = _pow(dr.dot(mi.reflect(s), b), alpha)  # max(0, r . b)^alpha
+            return (alpha + 2) * dr.inv_two_pi * lobe, (alpha + 1) * dr.inv_two_pi * lobe
 
-        def _sample_lobe(self, b, sample2):
-            return mi.Frame3f(mi.reflect(b)).to_world(_cos_lobe(sample2, self.alpha))
+        def _sample_lobe(self, b, sample2, alpha):
+            return mi.Frame3f(mi.reflect(b)).to_world(_cos_lobe(sample2, alpha))
 
     class BlinnPhongBSDF(PhongFamilyBSDF):
         """The normalized Blinn-Phong BRDF: the lobe (alpha + 8) / (8 pi) max(0, n . h)^alpha."""
 
         plugin = "blinnphong"
 
-        def _lobe(self, b, s):
+        def _lobe(self, b, s, alpha):
             v = b + s
             length = dr.norm(v)
             h = v / dr.maximum(length, 1e-30)          # s = -b only below the surface, where f = 0
-            lobe = _pow(mi.Frame3f.cos_theta(h), self.alpha)      # max(0, n . h)^alpha
-            pdf_h = (self.alpha + 1) * dr.inv_two_pi * lobe
-            return (self.alpha + 8) * (0.125 * dr.inv_pi) * lobe, pdf_h / dr.maximum(4 * dr.dot(b, h), 1e-30)
+            lobe = _pow(mi.Frame3f.cos_theta(h), alpha)      # max(0, n . h)^alpha
+            pdf_h = (alpha + 1) * dr.inv_two_pi * lobe
+            return (alpha + 8) * (0.125 * dr.inv_pi) * lobe, pdf_h / dr.maximum(4 * dr.dot(b, h), 1e-30)
 
-        def _sample_lobe(self, b, sample2):
-            h = _cos_lobe(sample2, self.alpha)
+        def _sample_lobe(self, b, sample2, alpha):
+            h = _cos_lobe(sample2, alpha)
             return 2 * dr.dot(b, h) * h - b
 
     return {"phong": PhongBSDF, "blinnphong": BlinnPhongBSDF}

@@ -204,8 +204,12 @@ def bsdf_spec(m: Material, materials: str = "scene", specular: bool = True,
         plugin = "blinnphong" if materials == "blinnphong" else "phong"
         kd_map = m.diffuse_map if m.bsdf in ("phong", "diffuse", "roughplastic", "principled") else None
         ks_map = m.specular_map if (m.bsdf == "phong" and specular) else None
-        return {"type": plugin, "diffuse": texture_spec(kd_map) if kd_map is not None else list(p.kd),
-                "specular": texture_spec(ks_map) if ks_map is not None else list(ks), "exponent": p.alpha}
+        d = {"type": plugin, "diffuse": texture_spec(kd_map) if kd_map is not None else list(p.kd),
+             "specular": texture_spec(ks_map) if ks_map is not None else list(ks), "exponent": p.alpha}
+        if m.bsdf == "phong" and m.exponent_map is not None:      # a grey map scaled to its range
+            d.update(exponent=texture_spec(m.exponent_map), exponent_lo=float(m.exponent_range[0]),
+                     exponent_hi=float(m.exponent_range[1]))
+        return d
     if m.bsdf == "diffuse":
         return {"type": "diffuse", "reflectance": _reflectance(m.diffuse, m.diffuse_map, spectral)}
     if m.bsdf == "principled":

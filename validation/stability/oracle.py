@@ -155,14 +155,21 @@ def reflect(scene, p, n, ng, b, params, model):
     return amb, dif * facing, spec * facing
 
 
-def material_arrays(scene, geo, obj):
+def material_arrays(scene, geo, obj, uv=None):
+    """(kd, ks, alpha, ka) at points of objects ``obj``; ``uv``: the points' texture coordinates,
+    where an object's exponent is a map (alpha = lo + (hi - lo) g, g the texel's grey)."""
     ps = [textures.per_texel(phong_params(scene.material(o.material)), scene.material(o.material))
           for o in scene.objects]
     kd = np.array([p.kd for p in ps])[obj]
     ks = np.array([p.ks for p in ps])[obj]
-    alpha = np.array([p.alpha for p in ps])[obj][..., None]
+    alpha = np.array([p.alpha for p in ps], dtype=np.float64)[obj]
     ka = np.array([p.ka for p in ps])[obj]
-    return kd, ks, alpha, ka
+    for i, o in enumerate(scene.objects):
+        m = scene.material(o.material)
+        on = obj == i
+        if m.exponent_map is not None and uv is not None and on.any():
+            alpha[on] = textures.exponent_of(m, texel(m.exponent_map, uv[on]).mean(-1))
+    return kd, ks, alpha[..., None], ka
 
 
 def shade(scene, triangle, shading="phong", model="physical", geo=None, offsets=None):
@@ -199,21 +206,22 @@ def _shade(scene, triangle, shading, model, geo, offsets):
         # an interpolated normal of zero length (vertex normals that cancel) falls back to the
         # face normal, as in the renderer
         n = np.where(np.linalg.norm(n, axis=-1, keepdims=True) > 1e-12, unit(n), ng)
-        terms = reflect(scene, p, n, ng, -d, material_arrays(scene, geo, obj), model)
+        terms = reflect(scene, p, n, ng, -d, material_arrays(scene, geo, obj, _uv(geo, lam, f)), model)
     elif shading == "gouraud":
         vobj = np.repeat(np.arange(len(geo.meshes)), [m.positions.shape[0] for m in geo.meshes])
-        vt = reflect(scene, P, N, N, toward_eye(scene, P), material_arrays(scene, geo, vobj), model)
+        vt = reflect(scene, P, N, N, toward_eye(scene, P), material_arrays(scene, geo, vobj, geo.uv), model)
         terms = [np.sum(lam * c[f], 1) for c in vt]
     else:   # once per triangle seen: centroid, face normal
         seen, at = np.unique(tri, return_inverse=True)
         F = geo.faces[seen]
         c = P[F].mean(1)
         fng = unit(np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]]))
-        tt = reflect(scene, c, fng, fng, toward_eye(scene, c), material_arrays(scene, geo, geo.face_object[seen]),
-                     model)
+        centre_uv = None if geo.uv is None else geo.uv[F].mean(1)
+        tt = reflect(scene, c, fng, fng, toward_eye(scene, c),
+                     material_arrays(scene, geo, geo.face_object[seen], centre_uv), model)
         terms = [x[at.reshape(-1)] for x in tt]
     if geo.uv is not None:
-        uv = np.sum(lam * geo.uv[f], 1)
+        uv = _uv(geo, lam, f)
         # each term times its coefficient's texel at the pixel: for Gouraud the interpolated
         # lighting, for flat the triangle's, modulated per pixel as the renderer does
         terms = [t * texel_factor(scene, obj, uv, slot)
@@ -221,6 +229,11 @@ def _shade(scene, triangle, shading, model, geo, offsets):
     out = np.zeros((len(offsets),) + triangle.shape + (3,))
     out[:, mask] = (terms[0] + terms[1] + terms[2]).reshape(len(offsets), -1, 3)
     return out
+
+
+def _uv(geo, lam, f):
+    """The texture coordinates at barycentrics ``lam`` of faces ``f`` (None without any)."""
+    return None if geo.uv is None else np.sum(lam * geo.uv[f], 1)
 
 
 def _wrap(i, n: int, mode: str):
