@@ -8,14 +8,23 @@ chunk), at full float precision:
   is the truth; the native side maps it to Phong, phong.materials.principled_params):
   ``baseColorFactor`` -> diffuse (base colour, alpha ignored), ``metallicFactor`` -> metallic,
   ``roughnessFactor`` -> roughness (defaults 1, 1, 1 as glTF says), ``baseColorTexture`` -> a
-  texture of the base colour (sRGB, bilinear, repeat; an image inside a ``.glb`` is copied once
-  to ``$PHONG_CACHE/textures/<its SHA-256>``, a file the ``.gltf`` names is read where it is); the
+  texture of the base colour (sRGB; an image inside a ``.glb`` is copied once to
+  ``$PHONG_CACHE/textures/<its SHA-256>``, a file the ``.gltf`` names is read where it is); the
   texture's mean then stands for the base colour wherever texels are not seen, times
   ``baseColorFactor`` only where that is white (a factor that tints a texture is named in a
-  warning and ignored). Named in a warning and ignored:
-  ``metallicRoughnessTexture``, ``normalTexture``, ``occlusionTexture``,
-  ``emissiveTexture``, an ``emissiveFactor`` other than 0 (no mesh emitters), ``alphaMode`` other
-  than OPAQUE, and extensions;
+  warning and ignored). A texture's sampler gives its filter (``magFilter`` NEAREST: nearest,
+  else bilinear; a mipmapped ``minFilter`` is drawn without mip-maps, named) and wrap mode
+  (``wrapS``: CLAMP_TO_EDGE clamp, MIRRORED_REPEAT mirror, REPEAT repeat; one mode serves both
+  axes, a different ``wrapT`` is named); no sampler: bilinear, repeat.
+  ``metallicRoughnessTexture`` (linear; blue: metallic, green: roughness, times the factors):
+  its mean metallic and roughness are drawn (per-texel values are not; named);
+- emission: ``emissiveFactor`` (times ``KHR_materials_emissive_strength``, times the mean of
+  ``emissiveTexture``, sRGB, where there is one) is taken as radiance in W/m^2/sr, as MTL's Ke
+  (glTF gives it no unit): the material's faces become a rectangular area light of that
+  radiance, as an MTL material with Ke > 0 (phong.mesh_materials); per glTF an
+  ``emissiveTexture`` without an ``emissiveFactor`` emits nothing;
+- named in a warning and ignored: ``normalTexture``, ``occlusionTexture``, ``alphaMode`` other
+  than OPAQUE, a ``texCoord`` other than 0, and other extensions;
 - ``KHR_lights_punctual`` lights at their nodes' world transforms (a light shines along its node's
   -z). glTF's units are photometric: point and spot ``intensity`` in candela (lm/sr), directional
   in lux (lm/m^2); they become W/sr and W/m^2 through the luminous efficacy of 683 lm/W (that of
@@ -119,33 +128,89 @@ def world_nodes(doc: dict):
         stack.extend((c, m) for c in reversed(nodes[i].get("children", [])))
 
 
+#: glTF sampler enums: magFilter, minFilter (mipmapped), wrapS / wrapT
+MAG_FILTERS = {9728: "nearest", 9729: "bilinear"}
+MIPMAP_FILTERS = (9984, 9985, 9986, 9987)
+WRAPS = {33071: "clamp", 33648: "mirror", 10497: "repeat"}
+
+
+def sampler(doc: dict, index: int) -> tuple[dict, list[str]]:
+    """({"filter", "wrap"} of texture ``index``'s sampler, [what of it is not drawn]): magFilter
+    NEAREST is nearest, anything else bilinear (glTF's default: repeat, an implementation's
+    filter); a mipmapped minFilter is drawn as the magFilter (neither renderer has mip-maps);
+    one wrap mode serves both axes, wrapS's (a different wrapT is named)."""
+    texture = doc.get("textures", [])[index]
+    if "sampler" not in texture:
+        return {"filter": "bilinear", "wrap": "repeat"}, []
+    s = doc.get("samplers", [])[texture["sampler"]]
+    wrap_s = WRAPS.get(s.get("wrapS", 10497), "repeat")
+    wrap_t = WRAPS.get(s.get("wrapT", 10497), "repeat")
+    notes = []
+    if s.get("minFilter") in MIPMAP_FILTERS:
+        notes.append("a mipmapped minFilter (drawn without mip-maps)")
+    if wrap_t != wrap_s:
+        notes.append(f"wrapT {wrap_t} (one wrap mode for both axes: wrapS's {wrap_s})")
+    return {"filter": MAG_FILTERS.get(s.get("magFilter"), "bilinear"), "wrap": wrap_s}, notes
+
+
+def _texture(doc: dict, path: Path, ref: dict, what: str, name: str, warn, ignored: list) -> dict | None:
+    """{"file", "filter", "wrap"} of a material's texture reference (``what`` names it), or None
+    (a warning) when its image is not there."""
+    file = _image_file(doc, path, ref["index"])
+    if file is None or not file.is_file():
+        warn(f"{file or path}: texture file not found ({what} of material {name!r}); no texture")
+        return None
+    s, notes = sampler(doc, ref["index"])
+    ignored += [f"{what}: {n}" for n in notes]
+    if ref.get("texCoord", 0) != 0:
+        ignored.append(f"{what}: texCoord {ref['texCoord']} (the mesh's first uv set is drawn)")
+    return {"file": file, **s}
+
+
 def materials(doc: dict, path, warn) -> dict[str, dict]:
-    """Material name -> the scene-file table of its principled material (module docstring)."""
+    """Material name -> the scene-file table of its principled material (module docstring), with
+    ``texture`` (base colour), ``metallic_roughness`` ({"file", "filter", "wrap"} or None) and
+    ``emissive`` (RGB radiance, W/m^2/sr: factor x strength, times the emissive texture's mean,
+    which the caller reads)."""
     out = {}
+    path = Path(path)
     for i, m in enumerate(doc.get("materials", [])):
         name = m.get("name") or f"material{i}"
         pbr = m.get("pbrMetallicRoughness", {})
         base = pbr.get("baseColorFactor", [1, 1, 1, 1])
-        ignored = [k for k in ("metallicRoughnessTexture",) if k in pbr]
+        ignored: list[str] = []
         texture = None
         if "baseColorTexture" in pbr:
-            texture = _image_file(doc, Path(path), pbr["baseColorTexture"]["index"])
-            if texture is None or not texture.is_file():
-                warn(f"{texture or path}: texture file not found (baseColorTexture of material {name!r}); no texture")
-                texture = None
-            elif any(float(x) != 1.0 for x in base[:3]):
+            texture = _texture(doc, path, pbr["baseColorTexture"], "baseColorTexture", name, warn, ignored)
+            if texture is not None and any(float(x) != 1.0 for x in base[:3]):
                 ignored.append("baseColorFactor (tinting a baseColorTexture)")
-        ignored += [k for k in ("normalTexture", "occlusionTexture", "emissiveTexture") if k in m]
-        if any(float(x) > 0 for x in m.get("emissiveFactor", (0, 0, 0))):
-            ignored.append("emissiveFactor")
+        mr = None
+        if "metallicRoughnessTexture" in pbr:
+            mr = _texture(doc, path, pbr["metallicRoughnessTexture"], "metallicRoughnessTexture", name, warn, ignored)
+            if mr is not None:
+                ignored.append("metallicRoughnessTexture's texels (its mean metallic, blue, and roughness, green, "
+                               "times the factors are drawn)")
+        ignored += [k for k in ("normalTexture", "occlusionTexture") if k in m]
+        emissive = [float(x) for x in m.get("emissiveFactor", (0.0, 0.0, 0.0))]
+        strength = m.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0)
+        emissive = [x * float(strength) for x in emissive]
+        emissive_texture = None
+        if "emissiveTexture" in m:
+            emissive_texture = _texture(doc, path, m["emissiveTexture"], "emissiveTexture", name, warn, ignored)
+            if emissive_texture is not None and max(emissive) > 0:
+                ignored.append("emissiveTexture's texels (its mean times emissiveFactor: a uniform light)")
+            elif emissive_texture is not None:
+                ignored.append("emissiveTexture (emissiveFactor is 0: glTF emits nothing)")
         if m.get("alphaMode", "OPAQUE") != "OPAQUE":
             ignored.append(f"alphaMode {m['alphaMode']}")
-        ignored += [f"extension {k}" for k in m.get("extensions", {})]
+        ignored += [f"extension {k}" for k in m.get("extensions", {}) if k != "KHR_materials_emissive_strength"]
         if ignored:
-            warn(f"{path}: material {name!r}: ignored {', '.join(ignored)} (read: base colour, metallic, roughness)")
+            warn(f"{path}: material {name!r}: ignored {', '.join(ignored)} (read: base colour, metallic, roughness, "
+                 "emission)")
         out[name] = {"bsdf": "principled", "diffuse": [float(x) for x in base[:3]],
                      "metallic": float(pbr.get("metallicFactor", 1.0)),
-                     "roughness": float(pbr.get("roughnessFactor", 1.0)), "texture": texture}
+                     "roughness": float(pbr.get("roughnessFactor", 1.0)), "texture": texture,
+                     "metallic_roughness": mr, "emissive": emissive, "emissive_texture": emissive_texture}
     return out
 
 

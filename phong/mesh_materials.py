@@ -1,10 +1,11 @@
-"""A mesh object with ``materials = "file"``: one object per material group of its OBJ + MTL.
+"""A mesh object with ``materials = "file"``: one object per material group of its OBJ + MTL or glTF.
 
 The object (its file, normals and transform) becomes one mesh object per material the file uses
 (``Object.part``), each with a ``phong`` material of the MTL's coefficients
-(:mod:`phong.objmtl`), named ``"<file stem>:<material>"``; faces without a material, or of a
-material the MTL does not define, take the object's ``material`` when it names one, else the grey
-default. A material with Ke > 0 becomes a rectangular area light instead of an object (the
+(:mod:`phong.objmtl`) or a ``principled`` one of the glTF's (:mod:`phong.gltf`), named
+``"<file stem>:<material>"``; faces without a material, or of a material the file does not
+define, take the object's ``material`` when it names one, else the grey default. A material with
+Ke > 0 (a glTF material with emission) becomes a rectangular area light instead of an object (the
 object's transform applied). Every note on what was read but not used goes to ``warn``.
 """
 from __future__ import annotations
@@ -58,20 +59,22 @@ def expand(obj: Object, scene_file, key: str, materials: dict, warn) -> tuple[li
     if not parts:
         raise SceneError(scene_file, f"{key}.file", f"mesh {path} holds no triangles")
     objects = []
+    m4 = geometry.matrix(obj.transform)
     if gltf.is_gltf(path):
-        for name, _ in parts:
+        for name, tm in parts:
             if name not in pbr:
                 objects.append(dataclasses.replace(obj, part=name, material=_default(obj, materials)))
                 continue
+            emitted = _gltf_emission(pbr[name], scene_file, f"{key}.file")
+            if max(emitted) > 0:
+                light = _emitter(tm, m4, name, emitted, path, warn)
+                if light is not None:
+                    lights.append(light)
+                    continue
             material = _unique(f"{path.stem}:{name}", materials)
-            t = pbr[name]
-            tex = textures.load(t["texture"], file=scene_file, key=f"{key}.file") if t["texture"] else None
-            materials[material] = Material(material, "principled", diffuse=tex.mean if tex else tuple(t["diffuse"]),
-                                           metallic=min(max(t["metallic"], 0.0), 1.0),
-                                           roughness=min(max(t["roughness"], 0.0), 1.0), diffuse_map=tex)
+            materials[material] = _principled(material, pbr[name], scene_file, f"{key}.file")
             objects.append(dataclasses.replace(obj, part=name, material=material))
         return objects, lights
-    m4 = geometry.matrix(obj.transform)
     for name, tm in parts:
         source = mtl.get(name)
         if source is None:
@@ -82,7 +85,7 @@ def expand(obj: Object, scene_file, key: str, materials: dict, warn) -> tuple[li
                 continue
             source = objmtl.MtlMaterial(name or "default")
         if max(source.ke) > 0:
-            light = _emitter(tm, m4, source, path, warn)
+            light = _emitter(tm, m4, source.name, source.ke, path, warn)
             if light is not None:
                 lights.append(light)
                 continue
@@ -115,16 +118,43 @@ def _moved(light: dict, obj: Object) -> dict:
     return out
 
 
-def _emitter(tm, m4, source, path, warn) -> AreaLight | None:
+def _emitter(tm, m4, name: str, radiance, path, warn) -> AreaLight | None:
     p = geometry.transform_points(np.asarray(tm.vertices, dtype=np.float64), m4)
     f = np.asarray(tm.faces)
     center, normal, size, planar, exact = geometry.bounding_rectangle(p, f)
     if not planar or min(size) <= 0:
-        warn(f"{path}: material {source.name!r}: Ke > 0 on faces that are not one plane: not a light, drawn as a "
+        warn(f"{path}: material {name!r}: emission on faces that are not one plane: not a light, drawn as a "
              "surface")
         return None
     if not exact:
-        warn(f"{path}: material {source.name!r}: its emitting faces are approximated by the rectangle bounding them "
+        warn(f"{path}: material {name!r}: its emitting faces are approximated by the rectangle bounding them "
              f"({size[0]:g} x {size[1]:g} m)")
-    return AreaLight("rectangle", tuple(map(float, center)), tuple(map(float, normal)), tuple(source.ke),
+    return AreaLight("rectangle", tuple(map(float, center)), tuple(map(float, normal)), tuple(map(float, radiance)),
                      size=(float(size[0]), float(size[1])))
+
+
+def _gltf_texture(t: dict | None, scene_file, key: str, raw: bool = False):
+    """A glTF material's texture ({"file", "filter", "wrap"}, phong.gltf) loaded, or None."""
+    if t is None:
+        return None
+    return textures.load(t["file"], t["filter"], t["wrap"], raw, file=scene_file, key=key)
+
+
+def _gltf_emission(t: dict, scene_file, key: str) -> tuple:
+    """The radiance of a glTF material's emission: factor (x strength) x its texture's mean (phong.gltf)."""
+    tex = _gltf_texture(t["emissive_texture"], scene_file, key) if max(t["emissive"]) > 0 else None
+    mean = tex.mean if tex is not None else (1.0, 1.0, 1.0)
+    return tuple(e * c for e, c in zip(t["emissive"], mean, strict=True))
+
+
+def _principled(name: str, t: dict, scene_file, key: str) -> Material:
+    """The principled Material of a glTF material's table (phong.gltf.materials): the base-colour
+    texture with its sampler; a metallic-roughness texture's mean blue (metallic) and green
+    (roughness) times the factors."""
+    tex = _gltf_texture(t["texture"], scene_file, key)
+    metallic, roughness = t["metallic"], t["roughness"]
+    mr = _gltf_texture(t["metallic_roughness"], scene_file, key, raw=True)
+    if mr is not None:
+        metallic, roughness = metallic * mr.mean[2], roughness * mr.mean[1]
+    return Material(name, "principled", diffuse=tex.mean if tex else tuple(t["diffuse"]),
+                    metallic=min(max(metallic, 0.0), 1.0), roughness=min(max(roughness, 0.0), 1.0), diffuse_map=tex)

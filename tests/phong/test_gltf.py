@@ -1,0 +1,130 @@
+"""glTF 2.0 materials (phong.gltf, phong.mesh_materials): a texture's sampler gives its filter and
+wrap mode, emission (factor, strength, texture) makes an area light, a metallic-roughness
+texture's mean is drawn, and normal and occlusion maps are named in a warning and ignored. The
+files are written here: two quads in a .gltf whose buffer is a data URI, images beside it."""
+import base64
+import json
+import struct
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import phong
+from phong.scene import AreaLight
+
+QUAD = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]
+LAMP = [(-0.5, 2, -0.5), (0.5, 2, -0.5), (0.5, 2, 0.5), (-0.5, 2, 0.5)]      # wound to face down (-y)
+UV = [(0, 1), (1, 1), (1, 0), (0, 0)]
+
+
+def _buffer(quads):
+    """One buffer of each quad's positions, uv and indices, and the accessors of each."""
+    data, views, accessors = b"", [], []
+    for q in quads:
+        parts = (("VEC3", q, "<3f", 4), ("VEC2", UV, "<2f", 4), ("SCALAR", (0, 1, 2, 0, 2, 3), "<H", 6))
+        for kind, values, fmt, n in parts:
+            raw = b"".join(struct.pack(fmt, *(v if isinstance(v, tuple) else (v,))) for v in values)
+            views.append({"buffer": 0, "byteOffset": len(data), "byteLength": len(raw)})
+            acc = {"bufferView": len(views) - 1, "count": n, "type": kind,
+                   "componentType": 5123 if kind == "SCALAR" else 5126}
+            if kind == "VEC3":
+                acc.update(min=list(np.min(q, 0).astype(float)), max=list(np.max(q, 0).astype(float)))
+            accessors.append(acc)
+            data += raw + b"\0" * (-len(raw) % 4)
+    uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode()
+    return {"buffers": [{"byteLength": len(data), "uri": uri}], "bufferViews": views, "accessors": accessors}
+
+
+def write_gltf(folder, materials, textures=(), samplers=(), images=()):
+    """quad (material 0) and lamp (material 1) as a .gltf in ``folder``."""
+    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 1]}],
+           "nodes": [{"mesh": 0}, {"mesh": 1}], **_buffer([QUAD, LAMP]),
+           "meshes": [{"primitives": [{"attributes": {"POSITION": 3 * i, "TEXCOORD_0": 3 * i + 1},
+                                       "indices": 3 * i + 2, "material": i}]} for i in range(2)],
+           "materials": materials, "textures": list(textures), "samplers": list(samplers),
+           "images": [{"uri": u} for u in images]}
+    (folder / "two.gltf").write_text(json.dumps(doc))
+    return folder / "two.gltf"
+
+
+def _load(folder, path):
+    doc = {"camera": {"eye": [0, 0.5, 4], "target": [0, 0.5, 0], "width": 16, "height": 16},
+           "object": [{"shape": "mesh", "file": path.name, "materials": "file"}]}
+    return phong.parse_scene(doc, folder / "scene.toml")
+
+
+def _material(scene, part):
+    return scene.material(next(o for o in scene.objects if o.part == part).material)
+
+
+@pytest.fixture
+def folder(tmp_path):
+    rgb = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], np.uint8)
+    Image.fromarray(rgb).save(tmp_path / "base.png")
+    mr = np.zeros((2, 2, 3), np.uint8)
+    mr[..., 2] = [[255, 255], [0, 0]]        # blue: metallic, mean 0.5
+    mr[..., 1] = [[51, 51], [51, 51]]        # green: roughness 0.2
+    Image.fromarray(mr).save(tmp_path / "mr.png")
+    Image.fromarray(np.full((2, 2, 3), 255, np.uint8)).save(tmp_path / "white.png")
+    return tmp_path
+
+
+@pytest.mark.parametrize("sampler, filter, wrap, named", [
+    (None, "bilinear", "repeat", []),
+    ({"magFilter": 9728, "minFilter": 9987, "wrapS": 33071, "wrapT": 33648}, "nearest", "clamp",
+     ["a mipmapped minFilter", "wrapT mirror (one wrap mode for both axes: wrapS's clamp)"]),
+    ({"magFilter": 9729, "wrapS": 33648, "wrapT": 33648}, "bilinear", "mirror", []),
+])
+def test_a_textures_sampler_gives_its_filter_and_wrap(folder, sampler, filter, wrap, named):
+    texture = {"source": 0, **({"sampler": 0} if sampler else {})}
+    path = write_gltf(folder, [{"name": "quad", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}},
+                               {"name": "lamp"}], [texture], [sampler] if sampler else [], ["base.png"])
+    s = _load(folder, path)
+    t = _material(s, "quad").diffuse_map
+    assert (t.filter, t.wrap, t.raw) == (filter, wrap, False)
+    text = " | ".join(s.warnings)
+    for n in named:
+        assert f"baseColorTexture: {n}" in text
+    if not named:
+        assert "baseColorTexture:" not in text
+    # the reference reads the same file with the same filter and wrap mode
+    from validation.mitsuba.scene import bsdf_spec
+    spec = bsdf_spec(_material(s, "quad"))["base_color"]
+    assert (spec["type"], spec["filter_type"], spec["wrap_mode"]) == ("bitmap", filter, wrap)
+
+
+def test_metallic_roughness_texture_mean_and_ignored_maps(folder):
+    """Blue 0.5 on average times metallicFactor 0.8, green 0.2 times roughnessFactor 0.5; the
+    normal and occlusion maps named in the one warning of the material."""
+    quad = {"name": "quad", "normalTexture": {"index": 0}, "occlusionTexture": {"index": 0},
+            "pbrMetallicRoughness": {"metallicFactor": 0.8, "roughnessFactor": 0.5,
+                                     "metallicRoughnessTexture": {"index": 1}}}
+    path = write_gltf(folder, [quad, {"name": "lamp"}], [{"source": 0}, {"source": 1}], [], ["white.png", "mr.png"])
+    s = _load(folder, path)
+    m = _material(s, "quad")
+    assert m.bsdf == "principled" and m.diffuse_map is None
+    assert m.metallic == pytest.approx(0.4, abs=1e-6) and m.roughness == pytest.approx(0.5 * 51 / 255, abs=1e-6)
+    (w,) = [x for x in s.warnings if "'quad'" in x]
+    assert "normalTexture" in w and "occlusionTexture" in w and "metallicRoughnessTexture's texels" in w
+    assert "\n" not in w
+
+
+def test_emission_makes_an_area_light(folder):
+    """emissiveFactor x KHR_materials_emissive_strength x the emissive texture's mean (white: 1):
+    the lamp's faces become a 1 x 1 m rectangle light facing down, of that radiance."""
+    lamp = {"name": "lamp", "emissiveFactor": [1.0, 0.5, 0.25], "emissiveTexture": {"index": 0},
+            "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4.0}}}
+    path = write_gltf(folder, [{"name": "quad"}, lamp], [{"source": 0}], [], ["white.png"])
+    s = _load(folder, path)
+    (light,) = s.lights
+    assert isinstance(light, AreaLight) and light.shape == "rectangle"
+    assert light.radiance == pytest.approx((4.0, 2.0, 1.0))
+    assert light.size == pytest.approx((1.0, 1.0)) and light.normal == pytest.approx((0, -1, 0), abs=1e-9)
+    assert [o.part for o in s.objects] == ["quad"]
+    img = phong.render(s)
+    assert np.isfinite(img).all() and img.max() > 0
+    # an emissive texture without an emissiveFactor emits nothing (glTF), and is named
+    lamp = {"name": "lamp", "emissiveTexture": {"index": 0}}
+    s = _load(folder, write_gltf(folder, [{"name": "quad"}, lamp], [{"source": 0}], [], ["white.png"]))
+    assert not s.lights and any("emissiveFactor is 0" in w for w in s.warnings)
