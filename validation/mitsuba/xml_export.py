@@ -35,6 +35,7 @@ POINTS = {"position": "point", "center": "point", "direction": "vector"}
 TAGS = {"bsdf": "bsdf", "emitter": "emitter", "interior": "medium", "phase": "phase", "rfilter": "rfilter",
         "film": "film", "sampler": "sampler", "integrator": "integrator", "sensor": "sensor"}
 EMITTERS = ("point", "spot", "directional", "constant")
+TEXTURES = ("bitmap", "checkerboard")
 
 
 def mesh_folder(out: Path) -> Path:
@@ -62,6 +63,9 @@ def _value(parent, key: str, v):
         _transform(parent, key, v)
     elif isinstance(v, dict) and v.get("type") == "rgb":
         ET.SubElement(parent, "rgb", name=key, value=", ".join(map(_number, v["value"])))
+    elif isinstance(v, dict) and v.get("type") in TEXTURES:    # <texture type="bitmap" name="diffuse">
+        el = ET.SubElement(parent, "texture", type=v["type"], name=key)
+        _fill(el, {k: x for k, x in v.items() if k != "digest"})     # the digest keys the cache, not Mitsuba
     elif isinstance(v, dict):
         tag = TAGS.get(key, key)
         el = ET.SubElement(parent, tag, type=v["type"])

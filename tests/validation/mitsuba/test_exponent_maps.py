@@ -76,3 +76,19 @@ def test_a_bad_exponent_map_names_the_file_and_key(folder, exponent, key, expect
         _scene(folder, exponent, "bad")
     assert (info.value.file, info.value.key) == (str(file), key)
     assert expected in info.value.detail and "\n" not in str(info.value)
+
+
+def test_the_exported_xml_holds_the_map_as_a_texture(folder, mapped, tmp_path):
+    """``phong-validate export``: the map as ``<texture type="bitmap" name="exponent">`` (no digest,
+    a cache key and no Mitsuba property), which Mitsuba's parser loads into the phong plugin."""
+    import mitsuba as mi
+
+    from validation.mitsuba.variant import use_variant
+    from validation.mitsuba.xml_export import export_mitsuba
+    use_variant()
+    xml, _ = export_mitsuba(mapped, tmp_path / "map.xml")
+    text = xml.read_text()
+    assert '<texture type="bitmap" name="exponent">' in text and "digest" not in text
+    bsdf = mi.load_file(str(xml)).shapes()[0].bsdf()
+    assert bsdf.alpha_map is not None
+    assert (float(bsdf.alpha[0]), float(bsdf.alpha_span[0])) == (RANGE[0], RANGE[1] - RANGE[0])
