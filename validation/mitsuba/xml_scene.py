@@ -157,6 +157,17 @@ class _Reader:
             self.error(index, key, f"expected a finite number of magnitude <= {MAX_LENGTH:g}, got {v!r}")
         return v
 
+    def exponent(self, index: int) -> float:
+        """A phong plugin's exponent: a number, or an exponent map (a texture) as its mean grey g
+        scaled to [exponent_lo, exponent_hi] (validation.mitsuba.bsdf), named."""
+        p = self.props(index)
+        if "exponent" not in p or p.type("exponent") != mi.Properties.Type.ResolvedReference:
+            return self.number(index, "exponent", 30.0)
+        self.owner.setdefault(p["exponent"].index(), index)
+        g = float(np.mean(self.texture_mean(p["exponent"].index(), "exponent")))
+        lo, hi = self.number(index, "exponent_lo", 0.0), self.number(index, "exponent_hi", 1000.0)
+        return lo + (hi - lo) * g
+
     def vector(self, index: int, key: str, default=None) -> np.ndarray:
         p = self.props(index)
         if key not in p:
@@ -593,7 +604,7 @@ class _Reader:
                 self.note(index, "a phong material", "the native model is chosen per render, not per material")
             return Material(name, "phong", diffuse=self.color(index, "diffuse", 0.5, "diffuse"),
                             specular=self.color(index, "specular", 0.2, "specular"),
-                            exponent=self.number(index, "exponent", 30.0))
+                            exponent=self.exponent(index))
         if plugin in ("plastic", "roughplastic"):
             alpha = DELTA_ALPHA if plugin == "plastic" else self.roughness(index)
             if plugin == "plastic":

@@ -92,3 +92,8 @@ def test_the_exported_xml_holds_the_map_as_a_texture(folder, mapped, tmp_path):
     bsdf = mi.load_file(str(xml)).shapes()[0].bsdf()
     assert bsdf.alpha_map is not None
     assert (float(bsdf.alpha[0]), float(bsdf.alpha_span[0])) == (RANGE[0], RANGE[1] - RANGE[0])
+    # read back as an XML scene: the map's mean exponent, named as an approximation
+    from validation.mitsuba.xml_scene import load_xml
+    back = load_xml(xml, {})
+    assert back.materials[0].exponent == pytest.approx(mapped.materials[0].exponent, rel=1e-6)
+    assert any(a.plugin == "bitmap" and "exponent" in a.reason for a in back.approximations)
