@@ -26,7 +26,7 @@ informational row):
   of eye-relative vectors err by as much again (d . U, with U = p0 x e2, errs by about eps32
   |d| |U|, the change of d . U when d turns by eps32). So each pixel's tolerance also takes the
   model's own largest change when the sample moves by RAY_ULPS = 2 eps32 of angle (one for the
-  rounding, one for the arithmetic; :func:`ray_rounding`, about 1e-5 pixel at fov 40 and 128 px).
+  rounding, one for the arithmetic; :func:`ray_rounding`, 4.2e-5 pixel at fov 40 and 128 px).
   That change is negligible on a surface seen face-on; it is what a float32 renderer cannot help
   where the view grazes a triangle far smaller than the distance to the eye (a real scan's
   sub-millimetre triangles at its silhouette: the barycentrics move by eps32 t / (cos theta
