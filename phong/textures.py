@@ -24,8 +24,8 @@ Dr.Jit's ``Texture2f`` at position (u W, v H) in texels, texel centres at half-i
 function Mitsuba's ``bitmap`` evaluates, so both renderers filter and wrap alike.
 
 An exponent map (a ``phong`` material's ``exponent = { texture = "gloss.png", range = [lo, hi] }``)
-is a grey map of the Phong exponent: at a texel of grey value g (the mean of its channels, in
-[0, 1]; ``raw`` is true by default, the map holds numbers, not colours),
+is a grey map of the Phong exponent: at a texel of grey value g (the mean of its channels,
+clamped to [0, 1]; ``raw`` is true by default, the map holds numbers, not colours),
 
     alpha = lo + (hi - lo) g,
 
@@ -226,7 +226,7 @@ def per_texel(params, m):
 def exponent_of(m, grey):
     """alpha = lo + (hi - lo) g of an exponent map's grey value(s) g (numpy) in material ``m``."""
     lo, hi = m.exponent_range
-    return lo + (hi - lo) * np.asarray(grey, dtype=np.float64)
+    return lo + (hi - lo) * np.clip(np.asarray(grey, dtype=np.float64), 0.0, 1.0)
 
 
 def mean_grey(tex: TextureMap) -> float:
@@ -255,7 +255,8 @@ def exponent_lookup(jit, dev, obj, uv, active, alpha):
     c = lookup(jit, dev.textures, index, uv, active)
     lo = dr.gather(jit.Float, dev.exponent_lo, obj, active)
     span = dr.gather(jit.Float, dev.exponent_span, obj, active)
-    return dr.select(index != 0xFFFF_FFFF, dr.fma(span, (c[0] + c[1] + c[2]) * (1.0 / 3.0), lo), alpha)
+    grey = dr.clip((c[0] + c[1] + c[2]) * (1.0 / 3.0), 0.0, 1.0)     # an EXR's texels may pass 1
+    return dr.select(index != 0xFFFF_FFFF, dr.fma(span, grey, lo), alpha)
 
 
 def lookup(jit, device_textures: list, index, uv, active):

@@ -13,7 +13,7 @@ Blinn-Phong (``blinnphong``).
    - |float| or texture
    - alpha >= 0, the exponent (unitless; 0 = broad, 1e4 = near mirror). (Default: 30). A texture
      (a grey ``bitmap``, raw) is an exponent map: alpha = exponent_lo + (exponent_hi - exponent_lo) g
-     at each hit, g the mean of the texel's channels
+     at each hit, g the mean of the texel's channels (clamped to [0, 1])
  * - exponent_lo, exponent_hi
    - |float|
    - the range an exponent map is scaled to (Default: 0 and 1000)
@@ -149,7 +149,7 @@ def _define() -> dict[str, type]:
             if self.alpha_map is None:
                 return self.alpha
             c = self.alpha_map.eval(si, active)
-            return dr.fma(self.alpha_span, (c.x + c.y + c.z) * (1.0 / 3.0), self.alpha)
+            return dr.fma(self.alpha_span, dr.clip((c.x + c.y + c.z) * (1.0 / 3.0), 0.0, 1.0), self.alpha)
 
         # -- the model -------------------------------------------------------------
 
