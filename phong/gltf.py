@@ -167,6 +167,15 @@ def _texture(doc: dict, path: Path, ref: dict, what: str, name: str, warn, ignor
     return {"file": file, **s}
 
 
+def _unit(x, default: float, notes: list, what: str) -> float:
+    """A factor glTF keeps in [0, 1], clamped there; a non-finite one is the default (noted)."""
+    x = float(x)
+    if not math.isfinite(x):
+        notes.append(f"a non-finite {what} (taken as {default:g})")
+        return default
+    return min(max(x, 0.0), 1.0)
+
+
 def materials(doc: dict, path, warn) -> dict[str, dict]:
     """Material name -> the scene-file table of its principled material (module docstring), with
     ``texture`` (base colour), ``metallic_roughness`` ({"file", "filter", "wrap"} or None) and
@@ -193,7 +202,12 @@ def materials(doc: dict, path, warn) -> dict[str, dict]:
         ignored += [k for k in ("normalTexture", "occlusionTexture") if k in m]
         emissive = [float(x) for x in m.get("emissiveFactor", (0.0, 0.0, 0.0))]
         strength = m.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0)
-        emissive = [x * float(strength) for x in emissive]
+        # a negative or non-finite factor or strength emits nothing (glTF requires them >= 0)
+        emitted = [x * float(strength) for x in emissive]
+        emissive = [x if math.isfinite(x) and x >= 0 else 0.0 for x in emitted]
+        if emissive != emitted:
+            ignored.append("a negative or non-finite emissiveFactor or emissiveStrength (glTF requires a finite "
+                           "value >= 0): 0")
         emissive_texture = None
         if "emissiveTexture" in m:
             emissive_texture = _texture(doc, path, m["emissiveTexture"], "emissiveTexture", name, warn, ignored)
@@ -204,13 +218,15 @@ def materials(doc: dict, path, warn) -> dict[str, dict]:
         if m.get("alphaMode", "OPAQUE") != "OPAQUE":
             ignored.append(f"alphaMode {m['alphaMode']}")
         ignored += [f"extension {k}" for k in m.get("extensions", {}) if k != "KHR_materials_emissive_strength"]
+        factors = ([_unit(x, 1.0, ignored, "baseColorFactor") for x in base[:3]],
+                   _unit(pbr.get("metallicFactor", 1.0), 1.0, ignored, "metallicFactor"),
+                   _unit(pbr.get("roughnessFactor", 1.0), 1.0, ignored, "roughnessFactor"))
         if ignored:
             warn(f"{path}: material {name!r}: ignored {', '.join(ignored)} (read: base colour, metallic, roughness, "
                  "emission)")
-        out[name] = {"bsdf": "principled", "diffuse": [float(x) for x in base[:3]],
-                     "metallic": float(pbr.get("metallicFactor", 1.0)),
-                     "roughness": float(pbr.get("roughnessFactor", 1.0)), "texture": texture,
-                     "metallic_roughness": mr, "emissive": emissive, "emissive_texture": emissive_texture}
+        out[name] = {"bsdf": "principled", "diffuse": factors[0], "metallic": factors[1], "roughness": factors[2],
+                     "texture": texture, "metallic_roughness": mr, "emissive": emissive,
+                     "emissive_texture": emissive_texture}
     return out
 
 

@@ -128,3 +128,19 @@ def test_emission_makes_an_area_light(folder):
     lamp = {"name": "lamp", "emissiveTexture": {"index": 0}}
     s = _load(folder, write_gltf(folder, [{"name": "quad"}, lamp], [{"source": 0}], [], ["white.png"]))
     assert not s.lights and any("emissiveFactor is 0" in w for w in s.warnings)
+    # a negative strength emits nothing either, named
+    lamp = {"name": "lamp", "emissiveFactor": [1, 1, 1],
+            "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": -2.0}}}
+    s = _load(folder, write_gltf(folder, [{"name": "quad"}, lamp]))
+    assert not s.lights and any("a negative or non-finite emissiveFactor" in w for w in s.warnings)
+
+
+def test_non_finite_factors_are_the_defaults_never_nan(folder):
+    """JSON's 1e400 reads as inf: a baseColorFactor or metallicFactor of inf is glTF's default 1, named."""
+    quad = {"name": "quad", "pbrMetallicRoughness": {"baseColorFactor": [1e400, 0.5, 0.5, 1], "metallicFactor": 1e400,
+                                                     "roughnessFactor": 0.5}}
+    s = _load(folder, write_gltf(folder, [quad, {"name": "lamp"}]))
+    m = _material(s, "quad")
+    assert m.diffuse == (1.0, 0.5, 0.5) and (m.metallic, m.roughness) == (1.0, 0.5)
+    assert any("a non-finite baseColorFactor" in w and "a non-finite metallicFactor" in w for w in s.warnings)
+    assert np.isfinite(phong.render(s)).all()
