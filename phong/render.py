@@ -94,7 +94,12 @@ class DeviceScene:
     planes: shading.Planes | None = None   # per triangle: what a sample's barycentrics and normal need
     uv: object = None            # Float, shading.UV_RECORD per triangle: its corners' uv, when a material is textured
     textures: tuple = ()         # Dr.Jit Texture2f of each distinct texture (phong.textures.device_texture)
-    texture_index: dict | None = None   # slot ("diffuse", ...) -> UInt32 per object (~0: none); textured slots only
+    texture_index: dict | None = None   # slot (diffuse, specular, ambient, exponent) -> UInt32 per object
+    #                                     (~0: none); the slots some object textures only
+    vertex_uv: object = None     # Array2f per vertex, where an exponent map is looked up per vertex or centroid
+    exponent_lo: object = None   # Float per object: an exponent map's range, lo and hi - lo (phong.textures)
+    exponent_span: object = None
+    exponent_maps: bool = False  # whether any object's exponent is a map
 
 
 @dataclass
@@ -135,19 +140,27 @@ def _texture_arrays(jit, scene: Scene, geo: geometry.SceneGeometry) -> dict:
     slot, for the slots some object textures (a slot no object textures multiplies by 1: left out)."""
     if geo.uv is None:
         return {}
-    maps, index = [], {slot: [] for slot in textures.SLOTS}
+    maps, index = [], {slot: [] for slot in (*textures.SLOTS, "exponent")}
     for o in scene.objects:
-        for slot, t in textures.slots(scene.material(o.material)).items():
+        m = scene.material(o.material)
+        for slot, t in {**textures.slots(m), "exponent": m.exponent_map}.items():
             if t is not None and t not in maps:
                 maps.append(t)
             index[slot].append(maps.index(t) if t is not None else 0xFFFF_FFFF)
     corners = np.asarray(geo.uv, dtype=np.float32)[geo.faces].reshape(-1, 6)
     record = np.zeros((corners.shape[0], shading.UV_RECORD), dtype=np.float32)
     record[:, :6] = corners
+    ranges = np.array([scene.material(o.material).exponent_range or (0.0, 0.0) for o in scene.objects])
+    exponent_maps = any(i != 0xFFFF_FFFF for i in index["exponent"])
+    uv = np.ascontiguousarray(geo.uv, dtype=np.float32)
     return dict(uv=jit.Float(record.ravel()),
+                vertex_uv=jit.Array2f(jit.Float(uv[:, 0]), jit.Float(uv[:, 1])) if exponent_maps else None,
                 textures=tuple(textures.device_texture(jit, t) for t in maps),
                 texture_index={slot: jit.UInt32(np.array(i, dtype=np.uint32)) for slot, i in index.items()
-                               if any(x != 0xFFFF_FFFF for x in i)})
+                               if any(x != 0xFFFF_FFFF for x in i)},
+                exponent_lo=jit.Float(ranges[:, 0].astype(np.float32)),
+                exponent_span=jit.Float((ranges[:, 1] - ranges[:, 0]).astype(np.float32)),
+                exponent_maps=exponent_maps)
 
 
 def _upload(jit, scene: Scene, geo: geometry.SceneGeometry, enabled: effects.Effects, params: dict,
