@@ -23,6 +23,7 @@ Every file goes inside ``out`` (created if needed); nothing is written elsewhere
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -53,8 +54,11 @@ def _copy_texture(t, out: Path, taken: dict) -> str:
 
 
 def _light_table(light) -> dict:
-    """A light (or the camera) as its scene-file table."""
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(light).items()}
+    """A light (or the camera) as its scene-file table; a nested record (the camera's pixel filter)
+    as a table of its own."""
+    def value(v):
+        return list(v) if isinstance(v, tuple) else _light_table(v) if dataclasses.is_dataclass(v) else v
+    return {k: value(v) for k, v in vars(light).items()}
 
 
 def write_obj(scene: Scene, out) -> list[Path]:
