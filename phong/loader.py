@@ -31,7 +31,9 @@ from .conductors import CONDUCTORS
 from .materials import peak_reflectance
 from .media import PRESETS, preset_coefficients
 from .scene import (
+    AUTO_SPP,
     BSDFS,
+    DEFAULT_MAX_SPP,
     DIELECTRICS,
     DISTRIBUTIONS,
     INTEGRATORS,
@@ -361,9 +363,12 @@ def _render(r: _Reader | None) -> RenderSettings:
 def _reference(r: _Reader | None) -> ReferenceSettings:
     if r is None:
         return ReferenceSettings()
-    s = ReferenceSettings(spp=r.integer("spp", 1024, lo=1, hi=MAX_SPP),
-                          integrator=r.string("integrator", "auto", choices=INTEGRATORS),
-                          max_depth=r.integer("max_depth", None, lo=1, hi=MAX_REFERENCE_DEPTH))
+    if isinstance(r.raw("spp"), str) and r.raw("spp") != AUTO_SPP:
+        r.fail("spp", f"expected \"{AUTO_SPP}\" or an integer in [1, {MAX_SPP}], got {r.raw('spp')!r}")
+    spp = AUTO_SPP if r.raw("spp") == AUTO_SPP else r.integer("spp", AUTO_SPP, lo=1, hi=MAX_SPP)
+    s = ReferenceSettings(spp=spp, integrator=r.string("integrator", "auto", choices=INTEGRATORS),
+                          max_depth=r.integer("max_depth", None, lo=1, hi=MAX_REFERENCE_DEPTH),
+                          max_spp=r.integer("max_spp", DEFAULT_MAX_SPP, lo=2, hi=MAX_SPP))
     r.done()
     return s
 

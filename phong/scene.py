@@ -41,7 +41,10 @@ MAX_IMAGE_SIZE = 16384          # pixels per side (camera.width / height, --widt
 MAX_SUPERSAMPLE = 16            # k of the k x k samples per pixel ([render] supersample, --supersample)
 MIN_FOV = 0.01                  # degrees: tan(fov / 2) and its reciprocal stay well inside float32
 MAX_FOV = 179.0                 # degrees, vertical field of view
-MAX_SPP = 1 << 20               # [reference] spp
+MAX_SPP = 1 << 20               # [reference] spp and max_spp
+#: [reference] spp = "auto": render in batches until the reference is precise enough (validation.mitsuba.auto_spp)
+AUTO_SPP = "auto"
+DEFAULT_MAX_SPP = 16384         # [reference] max_spp: where an "auto" reference stops when it is not precise yet
 MAX_REFERENCE_DEPTH = 1024      # [reference] max_depth, as Mitsuba counts a path's depth
 MIN_SHADOW_RESOLUTION = 8       # texels per side of a shadow map ([shadows] resolution, area_resolution)
 MAX_SHADOW_RESOLUTION = 8192    # [shadows] resolution
@@ -116,9 +119,20 @@ class RenderSettings:
 
 @dataclass(frozen=True)
 class ReferenceSettings:
-    spp: int = 1024
+    """``[reference]``: ``spp`` a number of samples per pixel, or "auto" (batches until every
+    foreground pixel is precise enough, at most ``max_spp``)."""
+    spp: int | str = AUTO_SPP
     integrator: str = "auto"
     max_depth: int | None = None       # None: the rule of validation/mitsuba/scene.py (8 for direct-lit scenes)
+    max_spp: int = DEFAULT_MAX_SPP
+
+    @property
+    def auto(self) -> bool:
+        return self.spp == AUTO_SPP
+
+    def spp_or(self, otherwise: int) -> int:
+        """The fixed spp, or ``otherwise`` for an "auto" reference (where a use needs one number)."""
+        return int(otherwise) if self.auto else int(self.spp)
 
 
 @dataclass(frozen=True)

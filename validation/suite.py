@@ -66,14 +66,17 @@ def load_scene_file(path, defines: dict | None = None, skip_unsupported: bool = 
     return inputs.load_scene_file(path, defines, skip_unsupported)
 
 
-def check_scene(scene: Scene, f, spp: int | None) -> None:
-    """What the loader cannot see: the mesh files read, the Mitsuba translation, spp >= 2."""
+def check_scene(scene: Scene, f, spp: int | str | None) -> None:
+    """What the loader cannot see: the mesh files read, the Mitsuba translation, spp >= 2 (``spp``
+    a number, "auto" or None: the scene's)."""
     geometry.scene_geometry(scene)            # mesh files: SceneError naming object[i].file
+    fixed = spp if isinstance(spp, int) else None
     try:
-        mitsuba_scene.scene_spec(scene, spp=max(2, spp or scene.reference.spp), spectral=scene.spectral)
+        mitsuba_scene.scene_spec(scene, spp=max(2, fixed or scene.reference.spp_or(scene.reference.max_spp)),
+                                 spectral=scene.spectral)
     except MitsubaSceneError as e:
         raise SceneError(f, "reference", str(e)) from None
-    if spp is None and scene.reference.spp < 2:
+    if spp is None and not scene.reference.auto and scene.reference.spp < 2:
         raise SceneError(f, "reference.spp", f"expected at least 2 (a standard error needs two samples), "
                                              f"got {scene.reference.spp}")
 

@@ -114,7 +114,8 @@ def test_defaults(write_scene):
     assert s.name == "tiny-name" and s.description == ""          # name defaults to the file's stem
     assert s.camera == Camera((0.0, 0.0, 4.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 40.0, 256, 256)
     assert s.render == RenderSettings("phong", "physical", 1)
-    assert s.reference == ReferenceSettings(1024, "auto", None)   # None: the max_depth rule (8 here)
+    # spp "auto": batches until precise enough, at most max_spp 16384; None: the max_depth rule (8 here)
+    assert s.reference == ReferenceSettings("auto", "auto", None, 16384) and s.reference.auto
     assert s.effects == EffectOverrides() and s.shadows == ShadowSettings()
     assert s.materials == (Material("m", "phong", diffuse=(0.5,) * 3, specular=(0.0,) * 3, exponent=1.0,
                                     ambient=None),)
@@ -228,6 +229,9 @@ ERRORS = [
     ([(("render", "supersample"), 0)], "render.supersample", "in [1, 16], got 0"),
     ([(("reference", "integrator"), "bdpt")], "reference.integrator", 'one of "auto", "direct", "path"'),
     ([(("reference", "spp"), 0)], "reference.spp", "got 0"),
+    ([(("reference", "spp"), "many")], "reference.spp", 'expected "auto" or an integer in [1, 1048576], got \'many\''),
+    ([(("reference", "max_spp"), 1)], "reference.max_spp", "in [2, 1048576], got 1"),
+    ([(("reference", "max_spp"), "auto")], "reference.max_spp", "expected an integer"),
     ([(("effects", "shadows"), "yes")], "effects.shadows", "expected true or false, got string 'yes'"),
     ([(("shadows", "pcf"), 4)], "shadows.pcf", "expected an odd number"),
     ([(("shadows", "resolution"), 4)], "shadows.resolution", "got 4"),

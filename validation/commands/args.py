@@ -46,6 +46,11 @@ def spp(text: str) -> int:
     return v
 
 
+def spp_or_auto(text: str) -> int | str:
+    """Samples per pixel of a reference, or "auto" (until precise enough: validation.mitsuba.auto_spp)."""
+    return "auto" if text == "auto" else spp(text)
+
+
 def _define(text: str) -> tuple[str, str]:
     from phong.inputs import parse_define
     try:

@@ -39,7 +39,7 @@ def add_arguments(parser) -> None:
                         help="mitsuba: the OUT.xml file to write; gltf, obj: the folder to write into")
     parser.add_argument("--format", choices=tuple(FORMATS), default="mitsuba", help="default: mitsuba")
     parser.add_argument("--spp", type=spp, help="mitsuba: the sampler's sample count (default: the scene's "
-                                                "[reference] spp)")
+                                                "[reference] spp; max_spp where that is \"auto\")")
     add_scene_inputs(parser)
 
 

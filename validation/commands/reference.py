@@ -3,9 +3,10 @@ image and its standard-error image (OUT_stderr.exr beside it), from the cache wh
 with spectra renders spectrally (its truth, llvm_ad_spectral) unless ``--materials`` maps it to a plugin."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
-from validation.commands.args import add_scene_inputs, defines, non_negative_int, positive_int, spp
+from validation.commands.args import add_scene_inputs, defines, non_negative_int, positive_int, spp_or_auto
 from validation.commands.common import warnings_to_stderr
 from validation.errors import CliError
 
@@ -16,7 +17,8 @@ def add_arguments(parser) -> None:
     add_scene_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUT.exr",
                         help="the mean image; the standard error goes to OUT_stderr.exr beside it")
-    parser.add_argument("--spp", type=spp, help="samples per pixel, at least 2 (default: the scene's [reference] spp)")
+    parser.add_argument("--spp", type=spp_or_auto, help="samples per pixel, at least 2, or \"auto\" (until precise "
+                                                        "enough; default: the scene's [reference] spp)")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="base seed (default 0)")
     parser.add_argument("--integrator", choices=("auto", "direct", "path"),
                         help="default: the scene's [reference] integrator, else from its effects")
@@ -54,6 +56,10 @@ def command(args) -> int:
     H, W = ref.shape
     fg = ref.mean.max(axis=2) > 0
     rel = float(np.median((ref.stderr.max(axis=2)[fg] / ref.mean.max(axis=2)[fg]))) if fg.any() else 0.0
-    print(f"{scene.name}: {W}x{H} {ref.integrator} {ref.spp} spp ({ref.variant}) in {ref.seconds:.2f} s"
+    auto = ref.precision
+    how = (f" (auto: worst relative error {auto['reached']:.3%}, target {auto['target']:.3%})" if auto else "")
+    print(f"{scene.name}: {W}x{H} {ref.integrator} {ref.spp} spp{how} ({ref.variant}) in {ref.seconds:.2f} s"
           f"{' (cached)' if ref.cached else ''}; median relative stderr {rel:.2%} -> {mean_path}, {err_path}")
+    if auto and auto["message"]:
+        print(f"{scene.name}: {auto['message']}", file=sys.stderr)
     return 0

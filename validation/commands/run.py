@@ -36,7 +36,7 @@ from validation.commands.args import (
     defines,
     non_negative_int,
     positive_int,
-    spp,
+    spp_or_auto,
     supersample,
 )
 from validation.commands.common import warnings_to_stderr
@@ -49,8 +49,8 @@ def add_arguments(parser) -> None:
     add_scene_inputs(parser)
     parser.add_argument("-o", "--output", default="reports/latest", metavar="OUTDIR",
                         help="the report's folder (default reports/latest)")
-    parser.add_argument("--spp", type=spp, help="reference samples per pixel, at least 2 (default: each scene's "
-                                                "[reference] spp)")
+    parser.add_argument("--spp", type=spp_or_auto, help="reference samples per pixel, at least 2, or \"auto\" (until "
+                                                        "precise enough; default: each scene's [reference] spp)")
     parser.add_argument("--supersample", type=supersample, metavar="K",
                         help=f"native K x K samples per pixel (default {DEFAULT_SUPERSAMPLE}, or the scene's if more)")
     parser.add_argument("--must-pass", choices=MUST_PASS_MODES, default="auto",

@@ -146,8 +146,16 @@ def _mitsuba_cost(renders, effect: str) -> dict | None:
             "rel_mse_with": metrics.relative_mse(w.image, truth.image) if w is not truth else 0.0,
             "rel_mse_without": metrics.relative_mse(without.image, truth.image),
             "with_integrator": w.meta.get("integrator"), "without_integrator": without.meta.get("integrator"),
-            "spp": without.meta.get("spp"), "without": text, "side": "mitsuba",
-            "note": "reference render times at equal spp (of the original renders when loaded from the cache)"}
+            "spp": without.meta.get("spp"), "without": text, "side": "mitsuba", "note": _note(w, without)}
+
+
+def _note(w, without) -> str:
+    """What the two references' times compare: equal spp, or (spp "auto") each its own."""
+    cached = "of the original renders when loaded from the cache"
+    if w.meta.get("spp") == without.meta.get("spp"):
+        return f"reference render times at equal spp ({cached})"
+    return (f"reference render times, each at the spp its precision asked for ({w.meta.get('spp')} and "
+            f"{without.meta.get('spp')}: [reference] spp = \"auto\"; {cached})")
 
 
 def effect_costs(scene, renderer, effects: phong_effects.Effects, renders: dict, k: int, settings, progress):

@@ -105,14 +105,14 @@ import phong
 from phong import effects as phong_effects
 from phong import geometry
 from phong.materials import phong_params
-from phong.scene import MODEL_LOBE, EffectOverrides, Scene
+from phong.scene import AUTO_SPP, MODEL_LOBE, EffectOverrides, Scene
 from validation.fit import scene as fit_scene
 from validation.fit import table as fit_table
 from validation.ladder import costs
 from validation.ladder.settings import DEFAULT_SUPERSAMPLE, MUST_PASS_MODES, LadderSettings
 from validation.machine import machine_key, speed_probe
 from validation.measure import agreement, metrics
-from validation.measure.images import luminance
+from validation.measure.images import bright_level
 from validation.measure.regions import medium_regions, regions, shadow_region
 from validation.mitsuba.probe import chord_lengths
 from validation.mitsuba.reference import render_reference
@@ -273,9 +273,7 @@ class Ladder:
 
 def truth_level(truth: np.ndarray, foreground: np.ndarray) -> float:
     """The 99th percentile of the truth's luminance over lit foreground pixels (1 when none)."""
-    y = luminance(truth)[foreground]
-    y = y[y > 0]
-    return float(np.percentile(y, 99)) if y.size else 1.0
+    return bright_level(truth, foreground)
 
 
 def measure(a: Render, b: Render, buffers, extra_regions: dict, level: float, scale: float = 1.0,
@@ -388,7 +386,7 @@ def required_tests(scene: Scene, effects: phong_effects.Effects, mode: str = "au
 
 def _reference(scene, rid, label, settings: LadderSettings, spp, progress, **kw) -> Render:
     t0 = time.perf_counter()
-    with progress.render(label, spp) as advance:
+    with progress.render(label, scene.reference.max_spp if spp == AUTO_SPP else spp) as advance:
         ref = render_reference(scene, spp, settings.seed, backend=settings.backend, cache=settings.cache,
                                progress=advance, **kw)
     meta = ref.meta()
@@ -698,5 +696,8 @@ def ladder(scene: Scene, settings: LadderSettings | None = None, progress=None) 
     gap = brdf_gap(renders, rungs, buffers, extra, level)
     if effects.ambient:
         rungs.append(_ambient_rung(renders, frame, buffers, extra, level, required))
-    return Ladder(scene, settings.spp_for(scene), k, effects, renders, rungs, _checks(rungs, required), cost,
+    spp = settings.spp_for(scene)
+    if spp == AUTO_SPP:             # the spp the truth reached (each reference's own is in its render's meta)
+        spp = int(renders["truth"].meta["spp"])
+    return Ladder(scene, spp, k, effects, renders, rungs, _checks(rungs, required), cost,
                   masks, buffers, time.perf_counter() - t0, brdf_gap=gap)

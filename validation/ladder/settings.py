@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from phong.scene import Scene
+from phong.scene import AUTO_SPP, Scene
 from validation.fit.directions import DEFAULT_SAMPLES as DEFAULT_FIT_SAMPLES
 from validation.fit.objective import DEFAULT_METRIC as DEFAULT_FIT_METRIC
 
@@ -18,8 +18,9 @@ MUST_PASS_MODES = ("auto", "all", "none")
 
 @dataclass(frozen=True)
 class LadderSettings:
-    """How a ladder is rendered; None means "the scene's own" (spp) or the default (supersample)."""
-    spp: int | None = None
+    """How a ladder is rendered; None means "the scene's own" (spp) or the default (supersample); spp
+    "auto": each reference renders until it is precise enough (validation.mitsuba.auto_spp)."""
+    spp: int | str | None = None
     supersample: int | None = None
     seed: int = 0
     backend: str = "llvm"
@@ -29,8 +30,10 @@ class LadderSettings:
     fit_metric: str = DEFAULT_FIT_METRIC        # step 2a's fits (validation.fit)
     fit_samples: int = DEFAULT_FIT_SAMPLES
 
-    def spp_for(self, scene: Scene) -> int:
-        return int(self.spp if self.spp is not None else scene.reference.spp)
+    def spp_for(self, scene: Scene) -> int | str:
+        """The references' spp: a number, or "auto"."""
+        spp = self.spp if self.spp is not None else scene.reference.spp
+        return spp if spp == AUTO_SPP else int(spp)
 
     def k_for(self, scene: Scene) -> int:
         return int(self.supersample if self.supersample is not None

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["as_image", "as_pair", "as_mask", "check_finite", "check_non_negative", "luminance", "masked_mean",
-           "masked_percentile", "F32_EPS", "F32_MAX"]
+           "masked_percentile", "bright_level", "F32_EPS", "F32_MAX"]
 
 REC709_Y = np.array([0.2126, 0.7152, 0.0722])
 F32_EPS = float(np.finfo(np.float32).eps)
@@ -91,3 +91,11 @@ def masked_mean(pixel_map: np.ndarray, mask: np.ndarray | None) -> float | None:
 def masked_percentile(pixel_map: np.ndarray, mask: np.ndarray | None, q: float) -> float | None:
     v = pixel_map if mask is None else pixel_map[mask]
     return float(np.percentile(v.astype(np.float64), q)) if v.size else None
+
+
+def bright_level(image, foreground) -> float:
+    """An image's level: the 99th percentile of its luminance over the lit pixels of ``foreground``
+    ((H, W) bool), 1 when none is lit; the scale below which a pixel counts as dark."""
+    y = luminance(image)[foreground]
+    y = y[y > 0]
+    return float(np.percentile(y, 99)) if y.size else 1.0

@@ -24,6 +24,12 @@ validation/measure/agreement.py may treat it as exact. Where every sample of a p
 below ~1e-3 of the mean (float32 accumulation in the film); the agreement test adds a float32
 tolerance for that.
 
+``spp = "auto"`` (the scene format's default): the passes come in batches until the agreement test,
+given the reference's standard errors, detects a 2 % change of kd with power 0.99, or ``max_spp``
+(validation/mitsuba/auto_spp.py: the batches, Chan's merge of their moments, the foreground). The
+Reference then carries ``precision`` (auto_spp.Precision.as_dict(): the power reached, the target,
+the spp, whether the cap stopped it and why).
+
 Variant: ``llvm_ad_rgb`` by default; ``cuda_ad_rgb`` when asked for and available; ``scalar_rgb``
 only as a fallback, with a warning that says why (validation/mitsuba/variant.py). ``spectral=True``
 renders in the spectral twin (``llvm_ad_spectral``), every colour that stands for a spectrum as that
@@ -35,7 +41,10 @@ Cache: the ``references`` cache of validation.store (``$PHONG_CACHE/references/<
 key a SHA-256 of everything that changes the image: the Mitsuba scene description (camera, the mesh
 arrays themselves, materials, lights, integrator, max_depth), the bytes of the mesh files, spp,
 seed, the pass layout, the variant, the Mitsuba and Dr.Jit versions, and the source of the
-harness's BSDF plugins and of this module's integrator. An entry that does not load, does not
+harness's BSDF plugins and of this module's integrator; for an auto reference, in place of spp and the
+pass layout, its policy (:func:`auto_policy`: the rule's version and source, the batches, the change
+and the power, max_spp), and its Reference.key is :func:`image_key`, that key and the spp it reached
+(stored in the entry). An entry that does not load, does not
 match its checksum or its key, or has the wrong shape is ignored, deleted and rendered again. A
 reference is rendered under the cache's lock on its key (validation.store.Cache.lock): two
 processes (cluster workers on one machine, or on several sharing the cache) that need the same
@@ -57,11 +66,12 @@ import mitsuba as mi
 import numpy as np
 
 from phong.image import write_exr
-from phong.scene import Scene
+from phong.scene import AUTO_SPP, Scene
 from validation import progress as progress_bars
 from validation.errors import MitsubaSceneError, ReferenceError
 from validation.machine import source_digest
-from validation.mitsuba import bsdf, xml_truth
+from validation.measure import power
+from validation.mitsuba import auto_spp, bsdf, xml_truth
 from validation.mitsuba import scene as mitsuba_scene
 from validation.mitsuba import variant as mitsuba_variant
 from validation.store import Cache, digest, file_digest
@@ -95,6 +105,7 @@ class Reference:
     cached: bool = False        # loaded from the cache
     warning: str | None = None  # e.g. why scalar_rgb was used
     versions: dict = field(default_factory=dict)
+    precision: dict | None = None   # spp "auto": validation.mitsuba.auto_spp.Precision.as_dict()
 
     @property
     def variance(self) -> np.ndarray:
@@ -111,7 +122,7 @@ class Reference:
                 "variant": self.variant, "seconds": self.seconds, "seed": self.seed, "passes": self.passes,
                 "materials": self.materials, "key": self.key, "cached": self.cached, "warning": self.warning,
                 "variance": "per-sample RGB second moments (rgb_moment), N - 1 degrees of freedom",
-                "versions": dict(self.versions)}
+                "versions": dict(self.versions), "precision": self.precision}
 
 
 # --------------------------------------------------------------------------- the moment integrator
@@ -210,12 +221,27 @@ def _code_digest(variant: str = "") -> str:
     return source_digest(bsdf, _define_integrator)
 
 
-def cache_key(scene: Scene, spec: dict, spp: int, seed: int, passes: int, variant: str) -> str:
-    """The SHA-256 of everything that changes the reference image (see the module docstring)."""
+def cache_key(scene: Scene, spec: dict, spp: int | str, seed: int, passes: int, variant: str,
+              max_spp: int | None = None) -> str:
+    """The SHA-256 of everything that changes the reference image (see the module docstring); for
+    ``spp = "auto"`` the rule (:func:`auto_policy`) and ``max_spp`` in place of the pass layout."""
     meshes = sorted(str(o.file) for o in scene.objects if o.shape == "mesh" and o.file is not None)
-    return digest({"format": FORMAT, "spec": digest(spec), "spp": int(spp), "seed": int(seed),
-                   "passes": int(passes), "variant": variant, "versions": _versions(), "code": _code_digest(variant),
-                   "mesh_files": [file_digest(p) for p in meshes]})
+    layout = {"passes": int(passes)} if spp != AUTO_SPP else {"auto": auto_policy(int(max_spp))}
+    return digest({"format": FORMAT, "spec": digest(spec), "spp": spp if spp == AUTO_SPP else int(spp),
+                   "seed": int(seed), **layout, "variant": variant, "versions": _versions(),
+                   "code": _code_digest(variant), "mesh_files": [file_digest(p) for p in meshes]})
+
+
+def auto_policy(max_spp: int) -> dict:
+    """What decides where an auto reference stops: the rule's version and source, its batches, the
+    change it must detect and with what power, the cap."""
+    return {"rule": auto_spp.RULE, "code": source_digest(auto_spp, power), "batches": auto_spp.batches(max_spp),
+            "kd_change": power.KD_CHANGE, "power": power.POWER, "max_spp": int(max_spp)}
+
+
+def image_key(key: str, spp: int) -> str:
+    """The key of an auto reference's image: its cache key and the spp it reached."""
+    return digest({"cache_key": key, "spp": int(spp)})
 
 
 def _load_entry(key: str, shape: tuple[int, int]) -> Reference | None:
@@ -228,16 +254,19 @@ def _load_entry(key: str, shape: tuple[int, int]) -> Reference | None:
             and mean.dtype == stderr.dtype == np.float32 and np.isfinite(mean).all() and np.isfinite(stderr).all()):
         CACHE.discard(key, "the entry's images have the wrong shape or type, or are not finite")
         return None
+    precision = meta.get("precision")
     return Reference(mean=mean, stderr=stderr, spp=int(meta["spp"]), integrator=meta["integrator"],
                      max_depth=meta["max_depth"], variant=meta["variant"], seconds=float(meta["seconds"]),
                      seed=int(meta["seed"]), passes=int(meta["passes"]), materials=meta["materials"],
-                     key=key, cached=True, warning=meta.get("warning"), versions=meta.get("versions", {}))
+                     key=meta["key"] if precision else key, cached=True, warning=meta.get("warning"),
+                     versions=meta.get("versions", {}), precision=precision)
 
 
-def _store_entry(ref: Reference) -> None:
+def _store_entry(ref: Reference, key: str) -> None:
+    """``ref`` under the cache key ``key`` (an auto reference's own key is its image_key)."""
     meta = ref.meta()
     meta.pop("cached", None)
-    CACHE.store(ref.key, meta, mean=ref.mean, stderr=ref.stderr)
+    CACHE.store(key, meta, mean=ref.mean, stderr=ref.stderr)
 
 
 # --------------------------------------------------------------------------- rendering
@@ -250,24 +279,29 @@ def pass_layout(width: int, height: int, spp: int) -> list[int]:
     return [per_pass] * full + ([rest] if rest else [])
 
 
-def _pass_seed(seed: int, i: int) -> int:
-    """A 32-bit seed per (seed, pass): distinct seeds never share a pass's random numbers."""
-    d = hashlib.sha256(f"{seed}:{i}".encode()).digest()
+def _pass_seed(seed: int, *path) -> int:
+    """A 32-bit seed per (seed, pass) (an auto reference's: per (seed, batch, pass)): distinct seeds
+    never share a pass's random numbers."""
+    d = hashlib.sha256(":".join(str(x) for x in (seed, *path)).encode()).digest()
     return int.from_bytes(d[:4], "little")
+
+
+def _pass(mscene, n: int, seed: int, integrator=None) -> tuple[np.ndarray, np.ndarray]:
+    """One pass of n spp: the film's per-pixel (m1, m2) = (mean L, mean L^2), float64 (H, W, 3)."""
+    mi.render(mscene, integrator=integrator, spp=n, seed=seed)
+    dr.sync_thread()
+    channels = dict(mscene.sensors()[0].film().bitmap().split())
+    return (np.asarray(channels["<root>"], dtype=np.float64)[..., :3],
+            np.asarray(channels["m2"], dtype=np.float64)[..., :3])
 
 
 def _render_moments(mscene, layout: list[int], seed: int, progress, integrator=None) -> tuple[np.ndarray, np.ndarray]:
     """Pooled per-pixel (M1, M2), float64 (H, W, 3), over the passes of ``layout`` (with
     ``integrator`` instead of the scene's own when given)."""
-    film = mscene.sensors()[0].film()
     s1 = s2 = None
     done = 0
     for i, n in enumerate(layout):
-        mi.render(mscene, integrator=integrator, spp=n, seed=_pass_seed(seed, i))
-        dr.sync_thread()
-        channels = dict(film.bitmap().split())
-        m1 = np.asarray(channels["<root>"], dtype=np.float64)[..., :3]
-        m2 = np.asarray(channels["m2"], dtype=np.float64)[..., :3]
+        m1, m2 = _pass(mscene, n, _pass_seed(seed, i), integrator)
         s1 = n * m1 if s1 is None else s1 + n * m1
         s2 = n * m2 if s2 is None else s2 + n * m2
         done += n
@@ -275,14 +309,33 @@ def _render_moments(mscene, layout: list[int], seed: int, progress, integrator=N
     return s1 / done, s2 / done
 
 
-def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, integrator: str | None = None,
+def _render_auto(mscene, W: int, H: int, max_spp: int, seed: int, progress, integrator=None):
+    """(Moments, Precision, passes) of an auto reference (validation.mitsuba.auto_spp): batches, each
+    of passes of its own seeds, until the foreground is precise enough or max_spp is reached."""
+    fg = auto_spp.foreground(mscene, _pass_seed(seed, "coverage"))
+    passes = []
+
+    def batch(n: int, b: int) -> auto_spp.Moments:
+        out = None
+        for j, k in enumerate(pass_layout(W, H, n)):
+            part = auto_spp.Moments.of_pass(k, *_pass(mscene, k, _pass_seed(seed, f"batch{b}", j), integrator))
+            out = part if out is None else out.merge(part)
+            passes.append(k)
+        return out
+
+    moments, precision = auto_spp.render(batch, fg, max_spp, progress)
+    return moments, precision, passes
+
+
+def render_reference(scene: Scene, spp: int | str | None = None, seed: int = 0, *, integrator: str | None = None,
                      max_depth: int | None = None, materials: str = "scene", backend: str | None = None,
                      cache: bool = True, progress: bool | Callable | object = False,
                      width: int | None = None, height: int | None = None, spectral: bool = False,
-                     truth: bool = False) -> Reference:
+                     truth: bool = False, max_spp: int | None = None) -> Reference:
     """Render (or load from the cache) the Mitsuba reference of ``scene``.
 
-    spp: samples per pixel (default: the scene's ``[reference] spp``). seed: the base seed.
+    spp: samples per pixel, or "auto" (batches until precise enough, at most ``max_spp``:
+    validation.mitsuba.auto_spp); default: the scene's ``[reference] spp`` and ``max_spp``. seed: the base seed.
     integrator / max_depth: override the scene's (validation.mitsuba.scene.choose_integrator).
     materials: "scene" (the scene's BSDFs) or "phong" (every material as the ``phong`` plugin).
     backend: None / "llvm" / "cuda" or a Mitsuba *_rgb variant (validation.mitsuba.variant).
@@ -296,64 +349,92 @@ def render_reference(scene: Scene, spp: int | None = None, seed: int = 0, *, int
     stands (validation.mitsuba.xml_truth), its own integrator, sensor, film and filter.
     Raises ReferenceError when Mitsuba fails or returns NaN / Inf.
     """
-    spp = int(spp if spp is not None else scene.reference.spp)
-    if spp < 2:
-        raise ValueError(f"spp: expected at least 2 (a variance needs two samples), got {spp}")
+    spp = spp if spp is not None else scene.reference.spp
+    spp = spp if spp == AUTO_SPP else int(spp)
+    max_spp = int(max_spp if max_spp is not None else scene.reference.max_spp)
+    least = max_spp if spp == AUTO_SPP else spp
+    if least < 2:
+        raise ValueError(f"{'max_spp' if spp == AUTO_SPP else 'spp'}: expected at least 2 (a variance needs two "
+                         f"samples), got {least}")
     choice = mitsuba_variant.use_variant(backend, spectral=spectral)
     _register_integrator()
     if truth and scene.source.format == xml_truth.FORMAT:
-        return _xml_reference(scene, spp, seed, choice, cache, progress)
-    spec = mitsuba_scene.scene_spec(scene, integrator=integrator, max_depth=max_depth, materials=materials, spp=spp,
-                                     seed=seed, width=width, height=height, spectral=spectral)
+        return _xml_reference(scene, spp, max_spp, seed, choice, cache, progress)
+    spec = mitsuba_scene.scene_spec(scene, integrator=integrator, max_depth=max_depth, materials=materials,
+                                     spp=max_spp if spp == AUTO_SPP else spp, seed=seed, width=width, height=height,
+                                     spectral=spectral)
     W, H = spec["sensor"]["film"]["width"], spec["sensor"]["film"]["height"]
-    layout = pass_layout(W, H, spp)
-    key = cache_key(scene, spec, spp, seed, len(layout), choice.variant)
+    layout = pass_layout(W, H, spp) if spp != AUTO_SPP else []
+    key = cache_key(scene, spec, spp, seed, len(layout), choice.variant, max_spp)
+    nested = spec["integrator"]
+
+    def render() -> Reference:
+        t0 = time.perf_counter()
+        try:
+            d = mitsuba_scene.build(spec)
+            d["integrator"] = {"type": "rgb_moment", "nested": nested}
+            mscene = mi.load_dict(d)
+            label = f"{scene.name}: reference {nested['type']} {W}x{H}"
+            done = _moments(mscene, spp, max_spp, layout, seed, progress, label, W, H)
+        except MitsubaSceneError:
+            raise
+        except Exception as e:  # noqa: BLE001 - Mitsuba raises RuntimeError and friends
+            raise ReferenceError(f"{scene.name}: Mitsuba failed: {type(e).__name__}: {e}") from e
+        return _finish(scene, *done, seed, materials, choice, key, time.perf_counter() - t0, nested)
+
+    return _cached_or(render, key, (H, W), materials, scene.name, spp, max_spp, cache, progress)
+
+
+def _moments(mscene, spp, max_spp: int, layout, seed: int, progress, label: str, W: int, H: int, integrator=None):
+    """(mean, variance of one sample, spp, passes, precision) of a fixed or an auto render."""
+    with progress_bars.Bar(progress, max_spp if spp == AUTO_SPP else spp, label) as bar:
+        if spp == AUTO_SPP:
+            m, precision, passes = _render_auto(mscene, W, H, max_spp, seed, bar, integrator)
+            return m.mean, m.m2 / (m.n - 1), m.n, passes, precision.as_dict()
+        M1, M2 = _render_moments(mscene, layout, seed, bar, integrator)
+    return M1, np.maximum(M2 - M1 * M1, 0.0) * (spp / (spp - 1)), spp, layout, None
+
+
+def _cached_or(render: Callable[[], Reference], key: str, shape, materials: str, name: str, spp, max_spp: int,
+               cache: bool, progress) -> Reference:
+    """The cached reference of ``key``, else ``render()``, stored under ``key`` (under the cache's lock
+    on it: another process rendering this very reference is waited for, then its entry taken)."""
     if not cache:
-        return _render(scene, spec, layout, spp, seed, materials, choice, key, progress)
-    hit = _cached(key, (H, W), materials, scene.name, spp, progress)
+        return render()
+    total = max_spp if spp == AUTO_SPP else spp
+    hit = _cached(key, shape, materials, name, total, progress)
     if hit is not None:
         return hit
-    with CACHE.lock(key):       # another process rendering this very reference: wait, then take its entry
-        hit = _cached(key, (H, W), materials, scene.name, spp, progress)
+    with CACHE.lock(key):
+        hit = _cached(key, shape, materials, name, total, progress)
         if hit is not None:
             return hit
-        ref = _render(scene, spec, layout, spp, seed, materials, choice, key, progress)
-        _store_entry(ref)
+        ref = render()
+        _store_entry(ref, key)
     return ref
 
 
-def _xml_reference(scene: Scene, spp: int, seed: int, choice, cache: bool, progress) -> Reference:
+def _xml_reference(scene: Scene, spp, max_spp: int, seed: int, choice, cache: bool, progress) -> Reference:
     """The truth of a scene read from Mitsuba XML: the file rendered as it stands."""
     source = xml_truth.Truth(scene)
     W, H = source.size
-    layout = pass_layout(W, H, spp)
-    key = digest({"format": FORMAT, "source": source.key(), "spp": int(spp), "seed": int(seed),
-                  "passes": len(layout), "variant": choice.variant, "versions": _versions(), "code": _code_digest()})
+    layout = pass_layout(W, H, spp) if spp != AUTO_SPP else []
+    how = {"passes": len(layout)} if spp != AUTO_SPP else {"auto": auto_policy(max_spp)}
+    key = digest({"format": FORMAT, "source": source.key(), "spp": spp, "seed": int(seed), **how,
+                  "variant": choice.variant, "versions": _versions(), "code": _code_digest()})
 
     def render():
         t0 = time.perf_counter()
         try:
             mscene, integrator = source.load()
-            with progress_bars.Bar(progress, spp, f"{scene.name}: truth {source.integrator['type']} {W}x{H}") as bar:
-                M1, M2 = _render_moments(mscene, layout, seed, bar, integrator)
+            label = f"{scene.name}: truth {source.integrator['type']} {W}x{H}"
+            done = _moments(mscene, spp, max_spp, layout, seed, progress, label, W, H, integrator)
         except Exception as e:  # noqa: BLE001 - Mitsuba raises RuntimeError and friends
             raise ReferenceError(f"{scene.name}: Mitsuba failed on {scene.source.file}: {type(e).__name__}: "
                                  f"{e}") from e
-        return _finish(scene, M1, M2, spp, seed, layout, "scene", choice, key, time.perf_counter() - t0,
-                       source.integrator)
+        return _finish(scene, *done, seed, "scene", choice, key, time.perf_counter() - t0, source.integrator)
 
-    if not cache:
-        return render()
-    hit = _cached(key, (H, W), "scene", scene.name, spp, progress)
-    if hit is not None:
-        return hit
-    with CACHE.lock(key):
-        hit = _cached(key, (H, W), "scene", scene.name, spp, progress)
-        if hit is not None:
-            return hit
-        ref = render()
-        _store_entry(ref)
-    return ref
+    return _cached_or(render, key, (H, W), "scene", scene.name, spp, max_spp, cache, progress)
 
 
 def _cached(key: str, shape, materials: str, name: str, spp: int, progress) -> Reference | None:
@@ -367,29 +448,11 @@ def _cached(key: str, shape, materials: str, name: str, spp: int, progress) -> R
     return dataclasses.replace(hit, materials=materials)  # the same image may serve both modes
 
 
-def _render(scene: Scene, spec: dict, layout: list[int], spp: int, seed: int, materials: str, choice, key: str,
-            progress) -> Reference:
-    """The reference rendered (module docstring), not cached."""
-    W, H = spec["sensor"]["film"]["width"], spec["sensor"]["film"]["height"]
-    nested = spec["integrator"]
-    t0 = time.perf_counter()
-    try:
-        d = mitsuba_scene.build(spec)
-        d["integrator"] = {"type": "rgb_moment", "nested": nested}
-        mscene = mi.load_dict(d)
-        with progress_bars.Bar(progress, spp, f"{scene.name}: reference {nested['type']} {W}x{H}") as bar:
-            M1, M2 = _render_moments(mscene, layout, seed, bar)
-    except MitsubaSceneError:
-        raise
-    except Exception as e:  # noqa: BLE001 - Mitsuba raises RuntimeError and friends
-        raise ReferenceError(f"{scene.name}: Mitsuba failed: {type(e).__name__}: {e}") from e
-    return _finish(scene, M1, M2, spp, seed, layout, materials, choice, key, time.perf_counter() - t0, nested)
-
-
-def _finish(scene: Scene, M1, M2, spp: int, seed: int, layout, materials: str, choice, key: str, seconds: float,
-            nested: dict) -> Reference:
-    """The Reference of pooled moments (M1, M2): mean and standard error, refused when not finite."""
-    var = np.maximum(M2 - M1 * M1, 0.0) * (spp / (spp - 1))
+def _finish(scene: Scene, M1, var, spp: int, layout, precision, seed: int, materials: str, choice, key: str,
+            seconds: float, nested: dict) -> Reference:
+    """The Reference of the pixel means M1 and the variance of one sample ``var`` over ``spp``
+    samples: mean and standard error, refused when not finite. An auto reference's key is its
+    image_key (its cache key and the spp it reached)."""
     if "spectral" in choice.variant:
         M1 = _clip_gamut(M1)
     stderr = np.sqrt(var / spp)
@@ -398,10 +461,11 @@ def _finish(scene: Scene, M1, M2, spp: int, seed: int, layout, materials: str, c
         y, x = np.argwhere(bad.any(axis=2))[0]
         raise ReferenceError(f"{scene.name}: Mitsuba returned {int(bad.any(axis=2).sum())} pixel(s) with NaN / Inf "
                              f"(first at x={x}, y={y})")
-    return Reference(mean=M1.astype(np.float32), stderr=stderr.astype(np.float32), spp=spp,
+    return Reference(mean=M1.astype(np.float32), stderr=stderr.astype(np.float32), spp=int(spp),
                      integrator=nested["type"], max_depth=nested.get("max_depth"), variant=choice.variant,
-                     seconds=seconds, seed=int(seed), passes=len(layout), materials=materials, key=key,
-                     cached=False, warning=choice.warning, versions=_versions())
+                     seconds=seconds, seed=int(seed), passes=len(layout), materials=materials,
+                     key=image_key(key, spp) if precision else key, cached=False, warning=choice.warning,
+                     versions=_versions(), precision=precision)
 
 
 def stderr_path(out) -> Path:

@@ -107,7 +107,7 @@ def export_mitsuba(scene: Scene, out, spp: int | None = None) -> tuple[Path, Pat
     out = Path(out)
     if mi.variant() is None:
         mitsuba_variant.use_variant(None)
-    spec = mitsuba_scene.scene_spec(scene, spp=int(spp or scene.reference.spp))
+    spec = mitsuba_scene.scene_spec(scene, spp=int(spp or scene.reference.spp_or(scene.reference.max_spp)))
     folder = mesh_folder(out)
     tmp = out.with_name(f".{folder.name}.{os.getpid()}.tmp")
     tmp_xml = out.with_name(f".{out.name}.{os.getpid()}.tmp")

@@ -278,7 +278,7 @@ def converged(scene: Scene, quick: bool) -> dict:
     """The truth every point is scored against (module docstring): {"mean": (H, W, 3) float32,
     "spp", "integrator", "seconds", "level"}."""
     fine, level = fine_scene(scene, quick)
-    spp = max(scene.reference.spp, 16 * spp_ladder(quick)[-1])
+    spp = max(scene.reference.spp_or(0), 16 * spp_ladder(quick)[-1])
     truth = render_reference(fine, spp=spp)
     return {"mean": truth.mean, "spp": spp, "integrator": truth.integrator, "seconds": truth.seconds, "level": level}
 
@@ -360,7 +360,7 @@ def sweep(scene: Scene, quick: bool = False, runs: int = 5, progress=None, cache
     settings = grid(scene, quick)
     total = 1 + len(settings) + len(ladder)
     step = progress or (lambda done, total, what: None)
-    step(0, total, f"converged reference ({max(scene.reference.spp, 16 * ladder[-1])} spp)")
+    step(0, total, f"converged reference ({max(scene.reference.spp_or(0), 16 * ladder[-1])} spp)")
     truth = converged(scene, quick)
     native, images = [], []
     for i, st in enumerate(settings):

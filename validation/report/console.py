@@ -43,6 +43,8 @@ def print_summary(doc: dict, outdir: Path) -> None:
     for e in doc.get("errors", []):
         where = (e.get("machine") or {}).get("worker") or (e.get("machine") or {}).get("host") or "-"
         console.print(f"{e['name']}: ERROR on {where}: {e['error']}")
+    for c in doc["summary"].get("references_capped", []):
+        console.print(f"{c['scene']}: {c['label']}: {c['message']}")
     v = doc["summary"]["verdicts"]
     errors = f", {len(doc['errors'])} error{'s' if len(doc['errors']) != 1 else ''}" if doc.get("errors") else ""
     console.print(f"{v['pass']} pass, {v['fail']} fail, {v['diverges']} diverge (expected), "

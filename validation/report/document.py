@@ -18,7 +18,7 @@ from validation.clock import utc_now
 from validation.ladder import divergence
 from validation.ladder.objects import object_verdicts
 from validation.machine import environment, machine_key
-from validation.measure import agreement, metrics, patches
+from validation.measure import agreement, metrics, patches, power
 from validation.measure.regions import REGION_TEXT
 from validation.store import file_digest, finite
 
@@ -131,7 +131,9 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
         "page": f"{slug_}/index.html", "default_render": divergence.default_render(s),
         "effects": finite(ladder.costs),
         "reference": {k: truth.meta.get(k) for k in ("integrator", "max_depth", "spp", "variant", "cached", "seed",
-                                                      "passes", "key", "warning")} | {"seconds": truth.seconds},
+                                                      "passes", "key", "warning")}
+        | {"seconds": truth.seconds, "precision": finite(reference_precision(ladder, truth))},
+        "references_capped": capped_references(ladder),
         "renders": d["renders"], "ladder": d["ladder"], "ambient": d["ambient"], "checks": d["checks"],
         "external": d["external"],
         "agreement": next(c for c in d["checks"] if c["id"] == "agreement"),
@@ -156,6 +158,25 @@ def scene_entry(ladder, scene_file, slug_: str, files: dict, stability: dict | N
     return entry
 
 
+def reference_precision(ladder, render) -> dict:
+    """How precise a reference is (validation.measure.power.summary): an "auto" one's own record (over
+    its coverage foreground); a fixed one's over the agreement test's tested pixels."""
+    own = render.meta.get("precision")
+    if own:
+        return own
+    b = ladder.buffers
+    tested = (np.asarray(b["object"]) >= 0) & ~np.asarray(b["silhouette"], bool)
+    return {"rule": "fixed", "spp": int(render.meta.get("spp")), **power.summary(render.image, render.stderr, tested)}
+
+
+def capped_references(ladder) -> list[dict]:
+    """The scene's "auto" references that stopped at max_spp before they were precise enough."""
+    return [{"render": r.id, "label": r.label, "spp": r.meta["precision"]["spp"],
+             "message": r.meta["precision"]["message"]}
+            for r in ladder.renders.values()
+            if r.side == "mitsuba" and not r.same_as and (r.meta.get("precision") or {}).get("capped")]
+
+
 def _summary(entries: list[dict], seconds: float, exit_status: int, errors: list[dict]) -> dict:
     verdicts = {v: 0 for v in ("pass", "fail", "diverges", "untested")}
     for e in entries:
@@ -165,6 +186,9 @@ def _summary(entries: list[dict], seconds: float, exit_status: int, errors: list
            "seconds": float(seconds), "exit_status": int(exit_status)}
     if errors:
         out["errors"] = [e["name"] for e in errors]
+    capped = [{"scene": e["name"], **c} for e in entries for c in e.get("references_capped", [])]
+    if capped:
+        out["references_capped"] = capped
     return out
 
 

@@ -66,7 +66,7 @@ class StudySettings:
         if "reference.spp" in keys or self.spp == 0:
             spp = None
         else:
-            spp = self.spp if self.spp is not None else max(2, min(DEFAULT_SPP, scene.reference.spp))
+            spp = self.spp if self.spp is not None else max(2, min(DEFAULT_SPP, scene.reference.spp_or(DEFAULT_SPP)))
         k = scene.render.supersample if "render.supersample" in keys else self.supersample
         return LadderSettings(spp=spp, supersample=k, seed=self.seed, backend=self.backend, cache=self.cache,
                               must_pass="auto", timing_runs=self.timing_runs)
