@@ -48,7 +48,12 @@ def spp(text: str) -> int:
 
 def spp_or_auto(text: str) -> int | str:
     """Samples per pixel of a reference, or "auto" (until precise enough: validation.mitsuba.auto_spp)."""
-    return "auto" if text == "auto" else spp(text)
+    if text == "auto":
+        return text
+    try:
+        return spp(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected \"auto\" or an integer of at least 2, got {text!r}") from None
 
 
 def _define(text: str) -> tuple[str, str]:

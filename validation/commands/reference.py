@@ -57,7 +57,8 @@ def command(args) -> int:
     fg = ref.mean.max(axis=2) > 0
     rel = float(np.median((ref.stderr.max(axis=2)[fg] / ref.mean.max(axis=2)[fg]))) if fg.any() else 0.0
     auto = ref.precision
-    how = (f" (auto: worst relative error {auto['reached']:.3%}, target {auto['target']:.3%})" if auto else "")
+    how = (f" (auto: power {auto['reached']:.4f} against a 2 % change of kd, target {auto['target']:g})" if auto
+           else "")
     print(f"{scene.name}: {W}x{H} {ref.integrator} {ref.spp} spp{how} ({ref.variant}) in {ref.seconds:.2f} s"
           f"{' (cached)' if ref.cached else ''}; median relative stderr {rel:.2%} -> {mean_path}, {err_path}")
     if auto and auto["message"]:

@@ -271,10 +271,10 @@ def _store_entry(ref: Reference, key: str) -> None:
 
 # --------------------------------------------------------------------------- rendering
 
-def pass_layout(width: int, height: int, spp: int) -> list[int]:
-    """Samples per pixel of each pass: at least MIN_PASSES passes (if spp allows), each with at
-    most MAX_LANES samples in all, equal sizes but for the last."""
-    per_pass = max(1, min(math.ceil(spp / MIN_PASSES), MAX_LANES // max(1, width * height)))
+def pass_layout(width: int, height: int, spp: int, min_passes: int | None = None) -> list[int]:
+    """Samples per pixel of each pass: at least ``min_passes`` (default MIN_PASSES) passes (if spp
+    allows), each with at most MAX_LANES samples in all, equal sizes but for the last."""
+    per_pass = max(1, min(math.ceil(spp / (min_passes or MIN_PASSES)), MAX_LANES // max(1, width * height)))
     full, rest = divmod(spp, per_pass)
     return [per_pass] * full + ([rest] if rest else [])
 
@@ -317,7 +317,7 @@ def _render_auto(mscene, W: int, H: int, max_spp: int, seed: int, progress, inte
 
     def batch(n: int, b: int) -> auto_spp.Moments:
         out = None
-        for j, k in enumerate(pass_layout(W, H, n)):
+        for j, k in enumerate(pass_layout(W, H, n, min_passes=1)):     # the batches are the progress steps
             part = auto_spp.Moments.of_pass(k, *_pass(mscene, k, _pass_seed(seed, f"batch{b}", j), integrator))
             out = part if out is None else out.merge(part)
             passes.append(k)

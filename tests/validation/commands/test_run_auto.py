@@ -1,6 +1,7 @@
 """``phong-validate run`` of a scene with ``[reference] spp = "auto"`` (the default: it states no spp)
 and a tiny ``max_spp``: metrics.json records each reference's spp, precision and target (schema
 valid), and the scene page, the run's summary and its console output say that the cap stopped it."""
+import argparse
 import contextlib
 import io
 import json
@@ -9,6 +10,7 @@ import pytest
 
 from tests.builders import camera_at, lambertian, scene_text, sphere
 from validation.commands import main as phong_validate
+from validation.commands.args import spp_or_auto
 from validation.report import document as report
 
 
@@ -54,3 +56,14 @@ def test_page_and_console_say_the_cap_stopped_it(auto_run):
     assert "stopped at its cap max_spp = 100 before it was precise enough" in page
     assert "ambient-auto: 1 · Mitsuba, the scene's BSDFs (truth): reference stopped at its cap max_spp = 100" \
         in " ".join(stdout.split())
+
+
+def test_reference_command_takes_spp_auto(tmp_path, capsys):
+    f = tmp_path / "auto.toml"
+    f.write_text(scene_text(camera=camera_at((0, 0, 4), size=16), materials=[lambertian(0.5)],
+                            objects=[sphere("m", subdivisions=2)], ambient={"radiance": 0.5}, reference={"spp": 256}))
+    assert phong_validate(["reference", str(f), "-o", str(tmp_path / "ref.exr"), "--spp", "auto", "--no-cache"]) == 0
+    out, err = capsys.readouterr()
+    assert " spp (auto: power " in out and (tmp_path / "ref_stderr.exr").exists()
+    with pytest.raises(argparse.ArgumentTypeError, match='expected "auto" or an integer of at least 2, got .many.'):
+        spp_or_auto("many")
