@@ -20,7 +20,9 @@ import sys
 from pathlib import Path
 
 import phong
+from phong import effects as phong_effects
 from phong.scene import AUTO_SPP, Scene
+from validation.ladder.divergence import opaque
 from validation.measure import agreement
 from validation.mitsuba.reference import render_reference
 from validation.suite import collect, load_scene_file
@@ -64,8 +66,10 @@ def scene_row(scene: Scene, runs: int = 1) -> dict:
         return row
     frame = phong.render(wrong, shading="phong", model="physical", supersample=K, buffers=True)
     row["kd_check"] = {}
+    effects = phong_effects.infer(scene)
+    drawable = opaque(scene, *[n for n in ("transmission", "subsurface") if getattr(effects, n)])  # step 3's scene
     for how, spp in (("fixed", fixed), ("auto", AUTO_SPP)):
-        ref, secs = _timed(scene, spp, runs, integrator="direct", materials="phong")
+        ref, secs = _timed(drawable, spp, runs, integrator="direct", materials="phong")
         a = agreement.agreement_of(frame, ref)
         row["kd_check"][how] = {"spp": ref.spp, "seconds": secs, "caught": not a.passed,
                                 "fraction_passed": a.fraction_passed, "worst_z": a.worst_z}
@@ -91,6 +95,8 @@ def main(argv=None) -> int:
     for f in collect(args.scenes):
         rows.append(scene_row(load_scene_file(f), args.runs))
         print(_line(rows[-1]), flush=True)
+        if args.output:                        # as it goes: a long run interrupted keeps its rows
+            args.output.write_text(json.dumps({"rows": rows}, indent=1))
     total = {how: sum(r[how]["seconds"] for r in rows) for how in ("fixed", "auto")}
     checked = [r for r in rows if r["kd_check"]]
     step3 = {how: sum(r["kd_check"][how]["seconds"] for r in checked) for how in ("fixed", "auto")}
