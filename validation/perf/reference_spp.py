@@ -7,7 +7,9 @@ Per scene: the truth's render time both ways (the median of ``runs`` renders, ea
 and the spp the auto rule reached; and the check the rule is made for, the agreement test of native
 Phong shading (physical model, 8 x 8 samples) against step 3's reference (Mitsuba ``direct``, every
 material the ``phong`` plugin, as the ladder's step 4), both ways: once with the scene's kd, once with
-every material's kd (and the ka that defaults to it) 2 % higher on the native side. A scene whose
+every material's kd (and the ka that defaults to it) 2 % higher on the native side: "caught" when
+that fails the test, marked * where the scene's own kd fails it too (a scene whose native
+approximations of light the test sees anyway). A scene whose
 materials have no plain kd to scale (textures, spectra, conductors) has no kd check. The sums of the
 truth's times, and of step 3's, close the table.
 """
@@ -65,21 +67,24 @@ def scene_row(scene: Scene, runs: int = 1) -> dict:
         row["kd_check"] = None
         return row
     frame = phong.render(wrong, shading="phong", model="physical", supersample=K, buffers=True)
+    right = phong.render(scene, shading="phong", model="physical", supersample=K, buffers=True)
     row["kd_check"] = {}
     effects = phong_effects.infer(scene)
     drawable = opaque(scene, *[n for n in ("transmission", "subsurface") if getattr(effects, n)])  # step 3's scene
     for how, spp in (("fixed", fixed), ("auto", AUTO_SPP)):
         ref, secs = _timed(drawable, spp, runs, integrator="direct", materials="phong")
-        a = agreement.agreement_of(frame, ref)
+        a, ok = agreement.agreement_of(frame, ref), agreement.agreement_of(right, ref)
         row["kd_check"][how] = {"spp": ref.spp, "seconds": secs, "caught": not a.passed,
-                                "fraction_passed": a.fraction_passed, "worst_z": a.worst_z}
+                                "fraction_passed": a.fraction_passed, "worst_z": a.worst_z,
+                                "right_passes": ok.passed, "right_fraction_passed": ok.fraction_passed}
     return row
 
 
 def _line(r: dict) -> str:
     kd = r["kd_check"]
-    caught = ("-" if kd is None else
-              f"{'caught' if kd['fixed']['caught'] else 'missed'} / {'caught' if kd['auto']['caught'] else 'missed'}")
+    def word(k):
+        return f"{'caught' if k['caught'] else 'missed'}{'' if k['right_passes'] else '*'}"
+    caught = "-" if kd is None else f"{word(kd['fixed'])} / {word(kd['auto'])}"
     return (f"{r['scene']:<28} {r['fixed']['spp']:>6} {r['fixed']['seconds']:>8.2f} {r['auto']['spp']:>6} "
             f"{r['auto']['seconds']:>8.2f}   {caught}")
 
@@ -91,7 +96,8 @@ def main(argv=None) -> int:
     p.add_argument("-o", "--output", type=Path, help="write the rows as JSON here")
     args = p.parse_args(argv)
     rows = []
-    print(f"{'scene':<28} {'fixed':>6} {'s':>8} {'auto':>6} {'s':>8}   2 % kd (fixed / auto)")
+    print(f"{'scene':<28} {'fixed':>6} {'s':>8} {'auto':>6} {'s':>8}   2 % kd (fixed / auto; *: the right kd "
+          f"fails too)")
     for f in collect(args.scenes):
         rows.append(scene_row(load_scene_file(f), args.runs))
         print(_line(rows[-1]), flush=True)
