@@ -119,8 +119,9 @@ class RenderSettings:
 
 @dataclass(frozen=True)
 class ReferenceSettings:
-    """``[reference]``: ``spp`` a number of samples per pixel, or "auto" (batches until every
-    foreground pixel is precise enough, at most ``max_spp``)."""
+    """``[reference]``: ``spp`` a number of samples per pixel, or "auto" (batches until the harness's
+    agreement test, given the reference's standard errors, detects a 2 % change of kd with power 0.99;
+    at most ``max_spp``)."""
     spp: int | str = AUTO_SPP
     integrator: str = "auto"
     max_depth: int | None = None       # None: the rule of validation/mitsuba/scene.py (8 for direct-lit scenes)

@@ -46,7 +46,7 @@ __all__ = ["Moments", "Precision", "batches", "foreground", "render", "FIRST_BAT
 
 FIRST_BATCH = 64      # samples per pixel of the first batch (and the least an auto reference has)
 COVERAGE_SPP = 64     # camera samples per pixel of the coverage pass
-RULE = 1              # version of the rule (schedule, foreground, level): a change re-renders
+RULE = 1              # version of the rule (schedule, foreground, power): a change re-renders
 
 
 def batches(max_spp: int) -> list[int]:

@@ -311,7 +311,8 @@ def _render_moments(mscene, layout: list[int], seed: int, progress, integrator=N
 
 def _render_auto(mscene, W: int, H: int, max_spp: int, seed: int, progress, integrator=None):
     """(Moments, Precision, passes) of an auto reference (validation.mitsuba.auto_spp): batches, each
-    of passes of its own seeds, until the foreground is precise enough or max_spp is reached."""
+    of passes of its own seeds, until the agreement test's power over the foreground reaches 0.99 or
+    max_spp is reached."""
     fg = auto_spp.foreground(mscene, _pass_seed(seed, "coverage"))
     passes = []
 
