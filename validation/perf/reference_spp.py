@@ -1,7 +1,7 @@
 """What ``[reference] spp = "auto"`` costs and keeps, on a suite: every scene's references rendered at
 its fixed spp and with the auto rule (validation.mitsuba.auto_spp), at the scene's own size, no cache.
 
-    python -m validation.perf.reference_spp scenes [--runs 3] [-o reference_spp.json]
+    python -m validation.perf.reference_spp scenes [--runs 3] [--times-only] [-o reference_spp.json]
 
 Per scene: the truth's render time both ways (the median of ``runs`` renders, each with the cache off)
 and the spp the auto rule reached; and the check the rule is made for, the agreement test of native
@@ -54,15 +54,15 @@ def _timed(scene: Scene, spp, runs: int, **kw):
     return refs[-1], median([r.seconds for r in refs])
 
 
-def scene_row(scene: Scene, runs: int = 1) -> dict:
-    """The scene's figures (module docstring)."""
+def scene_row(scene: Scene, runs: int = 1, kd_check: bool = True) -> dict:
+    """The scene's figures (module docstring); without the kd check when ``kd_check`` is false."""
     fixed = scene.reference.spp_or(1024)
     row = {"scene": scene.name, "size": [scene.camera.width, scene.camera.height],
            "fixed_spp": fixed}
     for how, spp in (("fixed", fixed), ("auto", AUTO_SPP)):
         ref, secs = _timed(scene, spp, runs, truth=True, spectral=scene.spectral)
         row[how] = {"spp": ref.spp, "seconds": secs, "precision": ref.precision}
-    wrong = scaled_kd(scene)
+    wrong = scaled_kd(scene) if kd_check else None
     if wrong is None or scene.spectral:
         row["kd_check"] = None
         return row
@@ -93,13 +93,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m validation.perf.reference_spp", description=__doc__.splitlines()[0])
     p.add_argument("scenes", nargs="+")
     p.add_argument("--runs", type=int, default=1, help="renders per reference and way; the median time is kept")
+    p.add_argument("--times-only", action="store_true", help="the truths' times only, no kd check")
     p.add_argument("-o", "--output", type=Path, help="write the rows as JSON here")
     args = p.parse_args(argv)
     rows = []
     print(f"{'scene':<28} {'fixed':>6} {'s':>8} {'auto':>6} {'s':>8}   2 % kd (fixed / auto; *: the right kd "
           f"fails too)")
     for f in collect(args.scenes):
-        rows.append(scene_row(load_scene_file(f), args.runs))
+        rows.append(scene_row(load_scene_file(f), args.runs, not args.times_only))
         print(_line(rows[-1]), flush=True)
         if args.output:                        # as it goes: a long run interrupted keeps its rows
             args.output.write_text(json.dumps({"rows": rows}, indent=1))
