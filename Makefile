@@ -75,12 +75,19 @@ TIMING_RUNS ?= 3
 # where the sweeps and the scenes run: e.g. CLUSTER="--workers 2" or CLUSTER="--cluster tcp://HOST:8786"
 CLUSTER ?=
 
+# each step's wall time into $(PHASES), "STEP START END STATUS" (seconds since the epoch), its exit
+# status kept; the report ends with the table of the steps and of the run's own phases (metrics.json)
+PHASES = $(REPORT)/phases.txt
+timed = echo '$(strip $(2))'; t0=$$(date +%s.%N); $(2); s=$$?; echo "$(1) $$t0 $$(date +%s.%N) $$s" >> $(PHASES); (exit $$s)
+
 report: setup
-	$(BIN)/phong-validate sweep $(SWEEPS) -o $(REPORT) --runs 3 $(CLUSTER)
-	$(BIN)/phong-validate atlas -o $(REPORT)/atlas
-	$(BIN)/phong-validate run $(SCENES) $(SPECTRA) -o $(REPORT) --history $(HISTORY) --timing-runs $(TIMING_RUNS) $(CLUSTER); \
+	@mkdir -p $(REPORT) && rm -f $(PHASES)
+	@$(call timed,sweeps,$(BIN)/phong-validate sweep $(SWEEPS) -o $(REPORT) --runs 3 $(CLUSTER))
+	@$(call timed,atlas,$(BIN)/phong-validate atlas -o $(REPORT)/atlas)
+	@$(call timed,run,$(BIN)/phong-validate run $(SCENES) $(SPECTRA) -o $(REPORT) --history $(HISTORY) --timing-runs $(TIMING_RUNS) $(CLUSTER)); \
 	  status=$$?; \
-	  $(BIN)/phong-validate dashboard --history $(HISTORY) -o $(DASHBOARD) || exit $$?; exit $$status
+	  $(call timed,dashboard,$(BIN)/phong-validate dashboard --history $(HISTORY) -o $(DASHBOARD)) || exit $$?; \
+	  $(BIN)/phong-validate phases $(REPORT) || exit $$?; exit $$status
 
 bench: setup
 	$(BIN)/phong-validate bench

@@ -10,6 +10,7 @@
     phong-validate bench | sweep ...
     phong-validate fit SCENE_OR_DIR... -o DIR                 # the best Phong each material allows
     phong-validate atlas -o DIR                               # errors against roughness, per family
+    phong-validate phases [OUTDIR]                            # where make report's time went
     phong-validate export SCENE -o OUT.xml [--format mitsuba]  # the truth as Mitsuba 3 XML
     phong-validate export SCENE --format gltf|obj -o DIR      # the scene as standard assets
 
@@ -56,6 +57,7 @@ SUBCOMMANDS: dict[str, str] = {
     "dashboard": "the regression dashboard of a history: every series over commits, its change points, a static site",
     "accept": "mark a change as intended: the run becomes the new baseline of the scene's series",
     "history": "backfill a history: run the suite at each first-parent commit of A..B, each in its own worktree",
+    "phases": "the table of a report's phases (make report's steps, the run's own) and their times",
     "export": "write what the harness renders as another format: the Mitsuba 3 XML of the truth (meshes as PLY), "
               "glTF 2.0 or OBJ + MTL for other renderers",
 }

@@ -134,6 +134,7 @@ def _command(args) -> int:
     from validation.history.database import database_url, history_target
     from validation.history.refs import code_source
     from validation.ladder import external
+    from validation.phases import Phases
     from validation.progress import SceneProgress
     from validation.publish import figures
     from validation.report import outcome, pages
@@ -149,9 +150,11 @@ def _command(args) -> int:
         if url.get_backend_name() == "sqlite" and url.database:
             check_writable(url.database)
     code = code_source(args.commit, args.branch)
-    srcs = sources(args)
-    scenes = load_all(collect(args.scenes), args.spp, defines(args), args.skip_unsupported)
-    checked = external.check_sources(srcs, scenes)   # every image read and checked, every callable imported
+    phases = Phases()
+    with phases.timed("load"):
+        srcs = sources(args)
+        scenes = load_all(collect(args.scenes), args.spp, defines(args), args.skip_unsupported)
+        checked = external.check_sources(srcs, scenes)   # every image read and checked, every callable imported
     phong.backend.types_for(args.backend)        # BackendError (exit 2) before anything renders
     settings = LadderSettings(spp=args.spp, supersample=args.supersample, seed=args.seed, backend=args.backend,
                               cache=not args.no_cache, must_pass=args.must_pass, timing_runs=args.timing_runs)
@@ -171,7 +174,7 @@ def _command(args) -> int:
         recorded = dataclasses.asdict(settings) | {"figure_style": args.figure_style,
                                                     "external": [s.option for s in srcs], "cluster": where}
         doc = outcome.run_document(entries, errors, refusals, recorded, command_line(args), t0, status, code, outdir)
-        pages.write_report(doc, staging.root)
+        pages.write_report(doc, staging.root, phases)
         staging.commit()
     print_summary(doc, outdir)
     if args.history:

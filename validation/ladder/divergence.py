@@ -82,6 +82,9 @@ cluster worker's, in a distributed run: timings compare only within one key).
 The signed map of a rung against b is d = (Y(a) - Y(b)) / (Y(b) + 0.01 level), level the 99th
 percentile of the truth's luminance over lit foreground pixels: > 0 where a is brighter.
 
+The ladder's wall time is kept by phase (``Ladder.phases``, validation.phases): the fits, the
+references, the native renders, the effect costs and the metrics (everything measured after them).
+
 Which tests must pass (``must_pass`` = "auto"): step 3's, when every material is ``phong`` or
 ``diffuse``; step 4's, when the scene calls for no native approximation of light: no shadows
 (neither simulated nor possible: one convex object), no area light, an ambient term that is
@@ -117,6 +120,7 @@ from validation.measure.regions import medium_regions, regions, shadow_region
 from validation.mitsuba.probe import chord_lengths
 from validation.mitsuba.reference import render_reference
 from validation.mitsuba.scene import choose_integrator
+from validation.phases import Phases
 from validation.progress import NoProgress
 from validation.stability.limits import reference_limits
 from validation.timings import median
@@ -239,6 +243,7 @@ class Ladder:
     seconds: float = 0.0
     external: list = field(default_factory=list)    # other renderers' rungs (validation.ladder.external)
     brdf_gap: dict = field(default_factory=dict)    # step 3 against 2a, 2a against 2 (brdf_gap())
+    phases: Phases = field(default_factory=Phases)  # where its time went (validation.phases)
 
     @property
     def verdict(self) -> str:
@@ -675,12 +680,18 @@ def ladder(scene: Scene, settings: LadderSettings | None = None, progress=None) 
     required = required_tests(scene, effects, settings.must_pass)
     k = settings.k_for(scene)
     progress.scene_total(_render_steps(scene, effects))
-    fits = scene_fits(scene, settings)
-    renders = references(scene, effects, settings, progress, fits)
-    renderer, nat, frame = natives(scene, settings, progress, fits)
+    phases = Phases()
+    with phases.timed("fits"):
+        fits = scene_fits(scene, settings)
+    with phases.timed("references"):
+        renders = references(scene, effects, settings, progress, fits)
+    with phases.timed("native renders"):
+        renderer, nat, frame = natives(scene, settings, progress, fits)
     renders.update(nat)
     buffers = frame.buffers
-    cost, off = costs.effect_costs(scene, renderer, effects, renders, k, settings, progress)
+    with phases.timed("effect costs"):
+        cost, off = costs.effect_costs(scene, renderer, effects, renders, k, settings, progress)
+    t_metrics = time.perf_counter()
     fg = np.asarray(buffers["object"]) >= 0
     masks = regions(buffers, fg.shape)
     extra = {}
@@ -698,5 +709,7 @@ def ladder(scene: Scene, settings: LadderSettings | None = None, progress=None) 
     gap = brdf_gap(renders, rungs, buffers, extra, level)
     if effects.ambient:
         rungs.append(_ambient_rung(renders, frame, buffers, extra, level, required))
-    return Ladder(scene, settings.spp_for(scene), k, effects, renders, rungs, _checks(rungs, required), cost,
-                  masks, buffers, time.perf_counter() - t0, brdf_gap=gap)
+    checks = _checks(rungs, required)
+    phases.add("metrics", time.perf_counter() - t_metrics)
+    return Ladder(scene, settings.spp_for(scene), k, effects, renders, rungs, checks, cost,
+                  masks, buffers, time.perf_counter() - t0, brdf_gap=gap, phases=phases)

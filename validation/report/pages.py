@@ -17,6 +17,7 @@ import jinja2
 from markupsafe import Markup
 
 from validation.measure.regions import REGION_TEXT
+from validation.phases import Phases, summed
 from validation.publish import html
 from validation.report import figures, report_tables, spectra
 from validation.store import write_json, write_text
@@ -49,9 +50,19 @@ def _stability_html(env, entry: dict):
         return None
 
 
-def write_report(doc: dict, root: Path) -> None:
+def write_report(doc: dict, root: Path, phases: Phases | None = None) -> None:
     """index.html, the scene pages, the tables and metrics.json into ``root`` (a staging folder);
-    the tables' file names go into the document (``files.tables`` of a scene, ``tables`` at the top)."""
+    the tables' file names go into the document (``files.tables`` of a scene, ``tables`` at the top),
+    and so do the run's ``phases`` (validation.phases): the scenes' summed, then ``phases``, the
+    run's own, with the time of everything but metrics.json as its "pages"."""
+    phases = phases or Phases()
+    with phases.timed("pages"):
+        _write_pages(doc, root)
+    doc["phases"] = summed(*(e.get("phases") for e in doc["scenes"]), phases.as_dict())
+    write_json(root / "metrics.json", doc)
+
+
+def _write_pages(doc: dict, root: Path) -> None:
     env = environment()
     for entry in doc["scenes"]:
         entry.setdefault("files", {})["tables"] = report_tables.write_scene_tables(entry, root / entry["slug"])
@@ -63,4 +74,3 @@ def write_report(doc: dict, root: Path) -> None:
         page = env.get_template("scene.html").render(doc=doc, s=entry, stability_html=_stability_html(env, entry))
         write_text(root / entry["slug"] / "index.html", page)
     write_text(root / "index.html", env.get_template("index.html").render(doc=doc))
-    write_json(root / "metrics.json", doc)

@@ -39,17 +39,21 @@ def measure_external(lad, item, srcs, checked, must_pass_mode, progress) -> None
 def scene_report(item, settings, progress, root: Path, srcs=(), checked=None) -> dict:
     """One scene: its ladder (with the other renderers' images) and stability table, its files
     written under ``root / item.slug``; its entry, with the ``machine`` that rendered and timed it
-    (validation.machine.here)."""
+    (validation.machine.here) and the ``phases`` its time went to (validation.phases)."""
     with progress.scene(item.scene.name):
         with step("the ladder", item.file):
             lad = divergence.ladder(item.scene, settings, progress)
+        phases = lad.phases
         if srcs:
-            measure_external(lad, item, srcs, checked, settings.must_pass, progress)
-        with step("writing its files", item.file):
+            with phases.timed("other renderers"):
+                measure_external(lad, item, srcs, checked, settings.must_pass, progress)
+        with step("writing its files", item.file), phases.timed("scene files"):
             files = write_scene_files(lad, Path(root) / item.slug)
-        with step("its stability table", item.file):
+        with step("its stability table", item.file), phases.timed("stability"):
             stability = scene_stability(item.scene, lad)
-        entry = scene_entry(lad, item.file, item.slug, files, stability=stability)
+        with phases.timed("metrics"):
+            entry = scene_entry(lad, item.file, item.slug, files, stability=stability)
         entry["machine"] = here(settings.backend)
+        entry["phases"] = phases.as_dict()
         progress.scene_done(entry["verdict"], lad.seconds)
     return entry
