@@ -6,8 +6,10 @@ and explained.
 
 ``SITE/index.html`` opens on what changed: each series' last change point, the worse first, the
 newest first among them (scene, measure, commit linked to the scene's page, the step before ->
-after with its ratio and size in standard errors); then a scene x measure-family grid of the
-latest state (worse / better / steady since the last accepted baseline); then the full table,
+after with its ratio and size in standard errors; for accuracy the rung's native image before and
+after the step and the map of what changed, for a timing the medians before and after); then a
+scene x measure-family grid of the latest state (worse / better / steady since the last accepted
+baseline); then the full table,
 paged (PAGE_ROWS rows a page) and filterable: one row per scene x measure x machine x branch with its
 latest value, a sparkline and the last change point (when, which commit, how much, which way),
 filters for regressions only, a machine, a branch and a family, and a name search.
@@ -64,7 +66,8 @@ from validation.report import figures
 from validation.report.pages import environment
 from validation.store import Staging, finite, write_json, write_text
 
-__all__ = ["build", "write_site", "plotly_js", "latest_changes", "grid", "SCHEMA", "IMAGES", "PAGE_ROWS"]
+__all__ = ["build", "write_site", "plotly_js", "latest_changes", "grid", "change_images", "SCHEMA", "IMAGES",
+           "PAGE_ROWS"]
 
 #: rows of the front page's full table shown a page
 PAGE_ROWS = 100
@@ -306,6 +309,26 @@ def _scene_images(history, scene: str, doc: dict, previews: _Previews, limit: in
     return out
 
 
+def change_images(pics: dict, change: dict) -> dict | None:
+    """The front page's pictures of an accuracy change point (noise_free/RUNG, agreement/RUNG): the
+    rung's native image in the run before the step and in the run after it, the truth after, and
+    the map of what changed between the two (the scene page's, where the two runs are its
+    neighbours); None for a timing, or where a run's previews were not kept (``pics``: the scene's
+    _scene_images)."""
+    if family(change["measure"]) == "timing":
+        return None
+    render = change["measure"].split("/", 1)[1]
+    runs = pics["runs"]
+    before = runs.get(str(change["previous_run"]), {}).get("renders", {}).get(render)
+    after_run = runs.get(str(change["run"]))
+    after = (after_run or {}).get("renders", {}).get(render)
+    if not before or not after or not before["file"] or not after["file"]:
+        return None
+    neighbours = after.get("previous_digest") == before["digest"]
+    return {"render": render, "before": before["file"], "after": after["file"], "truth": after_run["truth"],
+            "change": after.get("change") if neighbours else None}
+
+
 def _digest(scene, rid):
     r = resolve_same_as(scene.renders, rid)
     return None if r is None else r.image
@@ -350,6 +373,9 @@ def write_site(doc: dict, history, outdir, images: int = IMAGES) -> Path:
             own = [s for s in doc["series"] if s["scene"] == sc["name"]]
             pics = (_scene_images(history, sc["name"], doc, previews, images, runs) if images > 0
                     else {"ev": 0.0, "runs": {}})
+            for c in doc["latest_changes"]:
+                if c["scene"] == sc["name"]:
+                    c["images"] = change_images(pics, c)
             page = {"scene": sc["name"], "series": own, "runs": doc["runs"], "groups": doc["groups"],
                     "machines": doc["machines"], "images": pics, "method": doc["method"],
                     "images_kept": images}

@@ -66,3 +66,21 @@ def slower_phong_shading(seconds: float):
         mp.setattr(render_module.Renderer, "_pixel_pass", pixel_pass)
         mp.setattr(render_module, "_shade", shade)
         yield
+
+
+@contextlib.contextmanager
+def slower_frame(seconds: float):
+    """Every native frame takes ``seconds`` longer, outside its timed passes: a busy loop (as
+    slower_phong_shading's) before the rasterizer's kernels, on the host, where a slow Python loop
+    would be; only the frame's total (the wall time of Renderer.render) sees it."""
+    real = render_module.Renderer._cull_mask
+
+    def cull_mask(self, view):
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            pass
+        return real(self, view)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(render_module.Renderer, "_cull_mask", cull_mask)
+        yield

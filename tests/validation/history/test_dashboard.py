@@ -276,6 +276,18 @@ def test_the_site_in_chromium(built, tmp_path, pages):
     assert ["worse", "agreement/native_phong"] in latest
     assert page.evaluate("document.querySelector('#latest').compareDocumentPosition("
                          "document.querySelector('#overview')) & Node.DOCUMENT_POSITION_FOLLOWING") > 0
+    # an accuracy row shows the rung's image before and after the step and the map of what changed
+    pics = page.eval_on_selector(
+        '#latest tbody tr[data-measure="agreement/native_phong"] td.pics',
+        "td => Array.from(td.querySelectorAll('img')).map(i => [i.getAttribute('src'), i.naturalWidth, i.title])")
+    kd = next(c for c in doc["latest_changes"] if c["measure"] == "agreement/native_phong")
+    assert kd["run"] == built.runs[KD_AT] and kd["images"]["render"] == "native_phong"
+    assert [p[0] for p in pics] == [kd["images"]["before"], kd["images"]["after"], kd["images"]["change"]["file"]]
+    assert all(w == 48 for _, w, _ in pics) and "change-" in pics[2][0] and pics[0][0] != pics[1][0]
+    assert pics[0][2] == f"run {built.runs[KD_AT - 1]}: before" and pics[1][2] == f"run {built.runs[KD_AT]}: after"
+    timing_rows = page.eval_on_selector_all('#latest tbody tr[data-measure^="timing/"] td.pics',
+                                            "ts => ts.map(t => [t.querySelectorAll('img').length, t.innerText])")
+    assert all(t == [0, "a timing: its medians before and after"] for t in timing_rows)   # (none when busy)
     state = page.eval_on_selector_all("#grid tbody td.state", "ts => ts.map(t => [t.dataset.family, t.innerText])")
     assert ["agreement", "worse"] in state and len(state) == len(doc["families"])    # one scene, every family
     assert page.inner_text("#pageno") == "page 1 of 1" and page.is_disabled("#next")   # 40 rows: one page
@@ -344,3 +356,25 @@ def test_accept_restarts_the_series_and_rebases_compare(built, tmp_path):
     status, out, err = phong_validate(["compare", before, after, "--history", db])
     assert status == 0, out + err
     assert f"judged against run {kd}" in out
+
+
+def test_a_change_points_images_are_the_runs_before_and_after_the_step():
+    from validation.history.dashboard import change_images
+    pics = {"ev": 0.0, "runs": {
+        "7": {"truth": "images/t7.png", "renders": {"native_phong": {"file": "images/a.png", "digest": "aaa"}}},
+        "8": {"truth": "images/t8.png", "renders": {"native_phong": {
+            "file": "images/b.png", "digest": "bbb", "previous_digest": "aaa",
+            "change": {"file": "images/change-bbb-aaa.png", "limit": 0.01, "pixels_changed": 3}}}},
+        "9": {"truth": None, "renders": {"native_phong": {"file": None, "digest": "ccc"}}}}}
+    step = {"measure": "noise_free/native_phong", "run": 8, "previous_run": 7}
+    assert change_images(pics, step) == {"render": "native_phong", "before": "images/a.png", "after": "images/b.png",
+                                         "truth": "images/t8.png", "change": pics["runs"]["8"]["renders"][
+                                             "native_phong"]["change"]}
+    # the step's runs are not neighbours in the pictures (a run between them has none): no map
+    assert change_images(pics, dict(step, previous_run=7, run=8) | {"measure": "agreement/native_phong"})["change"]
+    pics["runs"]["8"]["renders"]["native_phong"]["previous_digest"] = "zzz"
+    assert change_images(pics, step)["change"] is None
+    assert change_images(pics, {"measure": "timing/native_phong/shade", "run": 8, "previous_run": 7}) is None
+    assert change_images(pics, dict(step, run=9, previous_run=8)) is None          # a preview not written
+    assert change_images(pics, dict(step, run=8, previous_run=3)) is None          # no preview kept of run 3
+    assert change_images(pics, dict(step, measure="noise_free/native_flat")) is None
