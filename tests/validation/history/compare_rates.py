@@ -7,9 +7,9 @@ native frame twice as long (tests.validation.history.faults.slower_frame: a host
 outside the timed passes, as long as A's median step-4 frame). Then ``compare`` of two stored
 runs, A against B and A against C (validation.history.compare, as the command does). Prints per
 round and in all: same code, no regression at all; x 2 found, step 4's frame total (``native_phong
-total``) a regression; how many of the five native renders' totals were found slower, and how many
-timings were left untested. Dr.Jit on its default threads, as ``phong-validate run`` is. A round
-takes about 40 s on a loaded 2-core machine.
+total``) a regression; how many of the five native renders' totals were found slower, how many
+timings were left untested, and what compare said of step 4's total. Dr.Jit on its default
+threads, as ``phong-validate run`` is. A round takes about 80 s on a loaded 2-core machine.
 """
 from __future__ import annotations
 
@@ -58,12 +58,14 @@ def one(folder: Path) -> dict:
     totals = {f.subject.split()[0]: f.verdict for f in slow.findings
               if f.measure == "timing" and f.subject.endswith(" total")}
     untested = lambda cmp: sum(1 for f in cmp.findings if f.measure == "timing" and f.verdict == "untested")  # noqa: E731
+    step4 = next(f for f in slow.findings if f.measure == "timing" and f.subject == "native_phong total")
     return {"same_code_regressions": [f.name for f in same.regressions],
             "same_code_untested": untested(same),
             "found": totals.get("native_phong") == "slower" and any(f.subject == "native_phong total"
                                                                    for f in slow.regressions),
             "totals_slower": sum(1 for r in NATIVE if totals.get(r) == "slower"),
             "slow_untested": untested(slow), "timings": sum(1 for f in slow.findings if f.measure == "timing"),
+            "step4_total": f"{step4.verdict}: {step4.reason} ({step4.note}) {step4.remedy}",
             "ratio": statistics.median(c.scenes["sphere-point"].renders["native_phong"].samples["total"])
             / statistics.median(total)}
 
