@@ -271,29 +271,41 @@ def _insert(conn, table, **values) -> int:
     return conn.execute(sa.insert(table).values(**values)).inserted_primary_key[0]
 
 
+def _insert_many(conn, table, rows: list[dict]) -> list[int]:
+    """The ids of ``rows`` inserted in one executemany (SQLAlchemy's insertmanyvalues: a few
+    multi-row INSERT ... RETURNING statements), in the order given."""
+    if not rows:
+        return []
+    result = conn.execute(sa.insert(table).returning(table.c.id, sort_by_parameter_order=True), rows)
+    return [int(r[0]) for r in result]
+
+
 def _insert_scene(conn, run_id: int, s: SceneRun) -> None:
+    """A scene's row and every row below it, one statement per table (executemany): a scene of the
+    ladder is five statements, not the hundreds of single INSERTs of its renders, samples, rungs and
+    checks (what keeps ``record`` of a run of 40 scenes within a second)."""
     sid = _insert(conn, schema.scenes, run_id=run_id, name=s.name, file=s.file, source_digest=s.source_digest,
                   verdict=s.verdict, width=s.width, height=s.height, spp=s.spp, supersample=s.supersample,
                   seconds=s.seconds)
-    for r in s.renders.values():
-        rid = _insert(conn, schema.renders, scene_id=sid, render=r.id, side=r.side, label=r.label, seconds=r.seconds,
-                      cached=r.cached, same_as=r.same_as, image_digest=r.image, stderr_digest=r.stderr,
-                      shading=r.shading, model=r.model, supersample=r.supersample, meta=r.meta)
-        rows = [{"render_id": rid, "pass": p, "i": i, "seconds": v}
-                for p, vs in r.samples.items() for i, v in enumerate(vs)]
+    renders = list(s.renders.values())
+    rids = _insert_many(conn, schema.renders, [
+        {"scene_id": sid, "render": r.id, "side": r.side, "label": r.label, "seconds": r.seconds, "cached": r.cached,
+         "same_as": r.same_as, "image_digest": r.image, "stderr_digest": r.stderr, "shading": r.shading,
+         "model": r.model, "supersample": r.supersample, "meta": r.meta} for r in renders])
+    samples = [{"render_id": rid, "pass": p, "i": i, "seconds": v}
+               for rid, r in zip(rids, renders, strict=True) for p, vs in r.samples.items() for i, v in enumerate(vs)]
+    rungs = [{"scene_id": sid, "rung": g.id, "step": g.step, "render": g.render, "base": g.base,
+              "expected": g.expected, "verdict": g.verdict, "against": g.against,
+              "rel_mse": (g.metrics or {}).get("rel_mse"), "noise_free_mse": (g.noise_free or {}).get("mse"),
+              "noise_free_mse_stderr": (g.noise_free or {}).get("mse_stderr"),
+              "noise_free_rel_mse": (g.noise_free or {}).get("rel_mse"),
+              "noise_free_rel_mse_stderr": (g.noise_free or {}).get("rel_mse_stderr"), "scale": g.scale,
+              "metrics": g.metrics, "vs_base": g.vs_base} for g in s.rungs.values()]
+    checks = [{"scene_id": sid, "name": c.id, "must_pass": c.must_pass, "verdict": c.verdict,
+               "agreement": c.agreement} for c in s.checks.values()]
+    for table, rows in ((schema.timing_samples, samples), (schema.rungs, rungs), (schema.checks, checks)):
         if rows:
-            conn.execute(sa.insert(schema.timing_samples), rows)
-    for g in s.rungs.values():
-        nf = g.noise_free or {}
-        _insert(conn, schema.rungs, scene_id=sid, rung=g.id, step=g.step, render=g.render, base=g.base,
-                expected=g.expected, verdict=g.verdict, against=g.against,
-                rel_mse=(g.metrics or {}).get("rel_mse"), noise_free_mse=nf.get("mse"),
-                noise_free_mse_stderr=nf.get("mse_stderr"), noise_free_rel_mse=nf.get("rel_mse"),
-                noise_free_rel_mse_stderr=nf.get("rel_mse_stderr"), scale=g.scale, metrics=g.metrics,
-                vs_base=g.vs_base)
-    for c in s.checks.values():
-        _insert(conn, schema.checks, scene_id=sid, name=c.id, must_pass=c.must_pass, verdict=c.verdict,
-                agreement=c.agreement)
+            conn.execute(sa.insert(table), rows)
 
 
 def record_run(history, doc: dict, folder) -> int:

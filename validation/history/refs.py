@@ -104,7 +104,11 @@ def resolve(name: str, history=None, prefer_machine: str | None = None) -> Run:
         return run
     where = schema.runs.c.branch == name
     if _HEX.fullmatch(name):
-        where = sa.or_(where, schema.runs.c.commit_sha.startswith(name.lower()))
+        prefix = name.lower()
+        # a range as well as the prefix: SQLite's LIKE is case-insensitive and so walks no index;
+        # a SHA's characters are hex digits, all below "~"
+        where = sa.or_(where, sa.and_(schema.runs.c.commit_sha >= prefix, schema.runs.c.commit_sha < prefix + "~",
+                                      schema.runs.c.commit_sha.startswith(prefix)))
     run_id = _newest(history, where, prefer_machine)
     if run_id is not None:
         return load_run(history, run_id)

@@ -99,6 +99,7 @@ timing_samples = sa.Table(
     sa.Column("pass", sa.String(32), nullable=False),           # vertex, setup, fragments, shade, ..., total
     sa.Column("i", sa.Integer, nullable=False),                 # the warm frame's index
     sa.Column("seconds", sa.Float, nullable=False),
+    sa.Index("ix_timing_samples_render_id_i", "render_id", "i"),     # the order every reader takes them in
 )
 
 rungs = sa.Table(

@@ -53,7 +53,7 @@ def _same_run(a, b) -> None:
 def _migrated_like_the_tables(history) -> None:
     with history.engine.connect() as conn:
         assert compare_metadata(MigrationContext.configure(conn), t.metadata) == []
-        assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0003"
+        assert conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar() == "0004"
 
 
 def test_sqlite_tables_are_the_migrations_and_wal(tmp_path):
