@@ -14,6 +14,7 @@ times slower), so a timing is summarised by order statistics, never by a mean:
     quartiles(x)                    (q25, q75), numpy's linear interpolation between order statistics
     median_and_stderr(x)            (median, its standard error, q25, q75): the standard error of a
                                     median, MEDIAN_STDERR * scaled_mad / sqrt(n)
+    median_and_stderr_rows(X)       the same of each row of a 2-D array at once (the same values)
 
 ``mad`` and ``scaled_mad`` take the centre to measure from where the caller has its own (the
 median of :func:`median_and_stderr` is numpy's 50th percentile).
@@ -26,7 +27,7 @@ import statistics
 import numpy as np
 
 __all__ = ["MAD_TO_SIGMA", "MEDIAN_STDERR", "median", "mad", "scaled_mad", "relative_mad", "quartiles",
-           "median_and_stderr"]
+           "median_and_stderr", "median_and_stderr_rows"]
 
 #: sigma of a normal per median absolute deviation (1 / Phi^-1(3/4))
 MAD_TO_SIGMA = 1.4826
@@ -70,3 +71,14 @@ def median_and_stderr(samples) -> tuple[float, float, float, float]:
     x = np.asarray(samples, np.float64)
     q25, med, q75 = (float(v) for v in np.percentile(x, [25, 50, 75]))
     return med, MEDIAN_STDERR * scaled_mad(x, med) / math.sqrt(x.size), q25, q75
+
+
+def median_and_stderr_rows(samples) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`median_and_stderr` of each row of a (groups, n) array, as four arrays: the same
+    operations row by row (numpy's percentiles; the MAD's median of an even n the mean of the two
+    middle values, as statistics.median takes it), so the same float64 values, for a whole history's
+    timings at once."""
+    x = np.asarray(samples, np.float64)
+    q25, med, q75 = np.percentile(x, [25, 50, 75], axis=1)
+    mad_ = np.median(np.abs(x - med[:, None]), axis=1)
+    return med, MEDIAN_STDERR * (MAD_TO_SIGMA * mad_) / math.sqrt(x.shape[1]), q25, q75

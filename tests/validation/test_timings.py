@@ -29,3 +29,17 @@ def test_quartiles_and_the_stderr_of_a_median():
     med, se, q25, q75 = timings.median_and_stderr(SAMPLES)
     assert (med, q25, q75) == (3.0, 2.0, 4.0)
     assert se == pytest.approx(1.2533 * 1.4826 / math.sqrt(5), rel=1e-15)
+
+
+def test_the_rows_give_what_each_row_alone_gives():
+    """median_and_stderr_rows of a history's groups at once: the very values of median_and_stderr
+    (odd and even n, a slow frame, ties)."""
+    import numpy as np
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 4, 10):
+        rows = np.exp(rng.normal(-6.0, 0.3, (50, n)))
+        rows[0, 0] *= 20.0
+        rows[1] = rows[1, 0]
+        got = timings.median_and_stderr_rows(rows)
+        for k, row in enumerate(rows):
+            assert tuple(float(a[k]) for a in got) == timings.median_and_stderr(list(row)), (n, k)

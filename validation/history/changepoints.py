@@ -3,7 +3,7 @@
 A series is one measure of one scene on one machine over commits, ordered by the first-parent line:
 values y_i with standard errors s_i (the noise-free error's standard error, or a timing median's).
 It is modelled as piecewise constant plus noise, and the steps are found by PELT (Killick et al.
-2012, through ``ruptures``) minimizing
+2012; :func:`pelt` computes what ``ruptures.Pelt`` does, each step's candidates at once) minimizing
 
     sum over segments S of  sum_{i in S} w_i (y_i - ybar_S)^2  +  beta * (number of steps),
 
@@ -17,7 +17,10 @@ median), tau^2 = max(0, sigma_d^2 - median(s^2)). The penalty is BIC-like in the
 more than PENALTY_SIGMAS = 4 standard errors, and the 2 log(n) of the Bayesian information
 criterion grows with the number of places a step could be (n points: n - 1 candidates).
 Segments have at least MIN_SIZE points, so a step at the newest commit is only reported once a
-second point confirms it.
+second point confirms it. Without a step PELT prunes nothing and costs O(n^2): a series longer than
+EXACT_MAX = 256 points (a history of more runs than that) is fitted by binary segmentation
+(:func:`binary_segmentation`) under the same cost and penalty instead, O(n log n): each split the
+best of its part, kept where it lowers the part's cost by more than beta.
 
 An isolated point, one that stands apart from the points on both sides of it (more than
 OUTLIER_SIGMAS = 4 of its standard errors from the median of itself and its two neighbours), has
@@ -51,15 +54,19 @@ import ruptures
 
 from validation.timings import scaled_mad
 
-__all__ = ["Step", "find_steps", "segment_steps", "noise_scale", "penalty", "PENALTY_SIGMAS", "MIN_SIZE",
+__all__ = ["Step", "find_steps", "pelt", "binary_segmentation", "EXACT_MAX", "segment_steps", "noise_scale",
+           "penalty", "PENALTY_SIGMAS", "MIN_SIZE",
            "METHOD", "isolated", "OUTLIER_SIGMAS"]
 
 PENALTY_SIGMAS = 4.0
 MIN_SIZE = 2
+#: the longest series fitted by PELT, exactly (O(n^2) without steps); longer ones by binary segmentation
+EXACT_MAX = 256
 OUTLIER_SIGMAS = 4.0
 
 #: the method in words, for the pages that show its results
-METHOD = (f"PELT (ruptures), weighted L2 cost: sum w_i (y_i - mean_w)^2 per segment, w_i = 1 / (s_i^2 + tau^2), "
+METHOD = (f"PELT (binary segmentation beyond {EXACT_MAX} points), weighted L2 cost: sum w_i (y_i - mean_w)^2 "
+          f"per segment, w_i = 1 / (s_i^2 + tau^2), "
           f"tau the noise between runs that the standard errors s_i do not carry (1.4826 MAD of successive "
           f"differences / sqrt 2), a point isolated from both neighbours by more than {OUTLIER_SIGMAS:g} "
           f"standard errors down-weighted; penalty beta = {PENALTY_SIGMAS:g}^2 + 2 ln n per step (a lone step must "
@@ -95,6 +102,73 @@ class _WeightedL2(ruptures.base.BaseCost):
     def error(self, start, end):
         W, S, Q = self.W[end] - self.W[start], self.S[end] - self.S[start], self.Q[end] - self.Q[start]
         return max(Q - S * S / W, 0.0) if W > 0 else 0.0
+
+
+def _prefix(y, w):
+    return (np.concatenate([[0.0], np.cumsum(w)]), np.concatenate([[0.0], np.cumsum(w * y)]),
+            np.concatenate([[0.0], np.cumsum(w * y * y)]))
+
+
+def _errors(W, S, Q, start, end):
+    """_WeightedL2.error of the segments [start, end) (arrays), elementwise: the same operations
+    in the same order, so the same float64 values."""
+    w, s, q = W[end] - W[start], S[end] - S[start], Q[end] - Q[start]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = np.maximum(q - s * s / w, 0.0)
+    return np.where(w > 0, e, 0.0)
+
+
+def pelt(y, w, pen: float) -> list[int]:
+    """The change points (first index after each step) of the optimal segmentation under the
+    weighted L2 cost and penalty ``pen`` per segment, segments of MIN_SIZE points at least: PELT
+    (Killick et al. 2012) as ``ruptures.Pelt(custom_cost=_WeightedL2(w), min_size=MIN_SIZE, jump=1)``
+    computes it (the same candidates in the same order, the same sums, the same pruning rule: the
+    same change points, bit for bit), each step's candidates evaluated at once with numpy instead
+    of a dict per candidate. Without a step the pruning keeps every candidate: O(n^2), hence
+    EXACT_MAX."""
+    y, w = np.asarray(y, np.float64), np.asarray(w, np.float64)
+    n = y.size
+    W, S, Q = _prefix(y, w)
+    F = np.zeros(n + 1)
+    last = np.zeros(n + 1, dtype=np.int64)
+    cands = np.zeros(0, dtype=np.int64)
+    for b in range(MIN_SIZE, n + 1):
+        t_new = b - MIN_SIZE
+        if t_new == 0 or t_new >= MIN_SIZE:          # ruptures keeps no partition ending before MIN_SIZE
+            cands = np.append(cands, t_new)
+        total = F[cands] + (_errors(W, S, Q, cands, b) + pen)
+        k = int(np.argmin(total))                    # the first minimum, as min() takes it
+        F[b], last[b] = total[k], cands[k]
+        cands = cands[total <= F[b] + pen]
+    bkps, b = [], n
+    while b > 0:
+        b = int(last[b])
+        if b > 0:
+            bkps.append(b)
+    return sorted(bkps)
+
+
+def binary_segmentation(y, w, pen: float) -> list[int]:
+    """The change points of binary segmentation under the same cost and penalty: the split of a
+    part that lowers its cost most, kept where it lowers it by more than ``pen``, then each half
+    again (Scott and Knott 1974); O(n log n), for series longer than EXACT_MAX. Each split is the
+    optimum of one step, so a lone step is found where PELT finds it; two steps close together can
+    be missed where neither alone lowers the cost of the whole part by ``pen``."""
+    y, w = np.asarray(y, np.float64), np.asarray(w, np.float64)
+    W, S, Q = _prefix(y, w)
+    out, todo = [], [(0, y.size)]
+    while todo:
+        a, c = todo.pop()
+        if c - a < 2 * MIN_SIZE:
+            continue
+        b = np.arange(a + MIN_SIZE, c - MIN_SIZE + 1)
+        whole = _errors(W, S, Q, np.array([a]), c)[0]
+        gain = whole - _errors(W, S, Q, np.full(b.size, a), b) - _errors(W, S, Q, b, c)
+        k = int(np.argmax(gain))
+        if gain[k] > pen:
+            out.append(int(b[k]))
+            todo += [(a, int(b[k])), (int(b[k]), c)]
+    return sorted(out)
 
 
 def noise_scale(y, s) -> float:
@@ -166,8 +240,8 @@ def find_steps(y, s, *, up_is_worse: bool = True, sigmas: float = PENALTY_SIGMAS
     floor = max(float(np.median(var)), 1e-300) * 1e-6          # a point with s = 0 does not get infinite weight
     var = np.maximum(var, floor) * isolated(y, var)
     w = 1.0 / var
-    algo = ruptures.Pelt(custom_cost=_WeightedL2(w), min_size=MIN_SIZE, jump=1).fit(y)
-    bkps = list(algo.predict(pen=penalty(n, sigmas))[:-1])
+    fit = pelt if n <= EXACT_MAX else binary_segmentation
+    bkps = fit(y, w, penalty(n, sigmas))
     while True:
         steps = _describe(y, w, bkps, up_is_worse)
         small = [i for i, st in enumerate(steps) if not _matters(st, min_ratio, min_delta)]

@@ -45,6 +45,7 @@ from markupsafe import Markup
 from validation.clock import utc_now
 from validation.history.accept import accepted, covers
 from validation.history.changepoints import METHOD, MIN_SIZE, PENALTY_SIGMAS, segment_steps
+from validation.history.decimation import CHART_POINTS, decimate, min_max
 from validation.history.pairs import read_pairs
 from validation.history.record import load_run, resolve_same_as
 from validation.history.series import (
@@ -313,8 +314,24 @@ def _digest(scene, rid):
 
 # --------------------------------------------------------------------------- pages
 
+def _thinned(s: dict, images: int) -> dict:
+    """The series as its scene page draws it (validation.history.decimation): every point up to
+    CHART_POINTS; beyond, the older ones thinned, its change points, cuts, busy points and newest
+    runs kept (``points_total`` then says how many it has)."""
+    if len(s["points"]) <= CHART_POINTS:
+        return s
+    keep = {c[k] for c in s["change_points"] for k in ("run", "previous_run", "since_run")}
+    keep |= {c["run"] for c in s["cuts"]}
+    return dict(s, points=decimate(s["points"], CHART_POINTS, keep, newest=max(images, 1)),
+                points_total=len(s["points"]))
+
+
 def _sparkline(points, width: int = 120, height: int = 24) -> Markup:
+    """An SVG polyline of the series' values; a long one as the least and greatest value of
+    width / 4 buckets (validation.history.decimation.min_max): a sparkline of 5,000 runs is 60
+    points, not 5,000."""
     vals = [p["value"] for p in points if p["value"] is not None]
+    vals = [vals[i] for i in min_max(vals, width // 4)]
     if len(vals) < 2:
         return Markup("")
     lo, hi = min(vals), max(vals)
@@ -346,14 +363,20 @@ def write_site(doc: dict, history, outdir, images: int = IMAGES) -> Path:
         root = staging.root
         shutil.copyfile(plotly_js(), root / "plotly.min.js")
         previews, runs = _Previews(history.images, root), {}
+        by_scene = defaultdict(list)
+        for s in doc["series"]:
+            by_scene[s["scene"]].append(s)
         for sc in doc["scenes"]:
-            own = [s for s in doc["series"] if s["scene"] == sc["name"]]
+            own = by_scene[sc["name"]]
             pics = (_scene_images(history, sc["name"], doc, previews, images, runs) if images > 0
                     else {"ev": 0.0, "runs": {}})
-            page = {"scene": sc["name"], "series": own, "runs": doc["runs"], "groups": doc["groups"],
+            shown = [_thinned(s, images) for s in own]
+            page = {"scene": sc["name"], "series": shown, "runs": doc["runs"], "groups": doc["groups"],
                     "machines": doc["machines"], "images": pics, "method": doc["method"],
                     "images_kept": images}
-            html = env.get_template("dashboard_scene.html").render(doc=doc, scene=sc, data=finite(page), series=own)
+            html = env.get_template("dashboard_scene.html").render(
+                doc=doc, scene=sc, data=finite(page), series=own, chart_points=CHART_POINTS, images_kept=images,
+                thinned=sum(1 for s in shown if "points_total" in s))
             write_text(root / sc["page"], html)
         write_json(root / "dashboard.json", doc)
         write_text(root / "index.html", env.get_template("dashboard_index.html").render(doc=doc, page_rows=PAGE_ROWS))

@@ -35,6 +35,7 @@ crashed) is a gap: a point without a value in every series of its machine and br
 """
 from __future__ import annotations
 
+import bisect
 import math
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -47,7 +48,7 @@ import sqlalchemy as sa
 from validation.history import commits, schema
 from validation.history.record import resolve_same_as
 from validation.measure.agreement import agreement
-from validation.timings import median, median_and_stderr, relative_mad
+from validation.timings import median, median_and_stderr_rows, relative_mad
 
 __all__ = ["RunInfo", "Point", "Series", "read_history", "measure_series", "family", "up_is_worse",
            "FAMILIES", "mark_busy", "mark_moved_together", "others_moved"]
@@ -199,33 +200,37 @@ class _Agreement:
 
 def _scene_rows(history):
     """{scene row id: (run id, name)}, {scene id: {render id: row}}, {scene id: [rung rows]}, and
-    {render row id: {pass: [seconds]}}."""
+    {render row id: {pass: (median, stderr, q25, q75, n)}} of its samples."""
     with history.transaction() as conn:
         c = schema.scenes.c
         scenes = {r.id: (r.run_id, r.name) for r in conn.execute(sa.select(c.id, c.run_id, c.name))}
         renders: dict[int, dict] = defaultdict(dict)
         c = schema.renders.c
+        # of the JSON columns only the keys used, extracted by the database (json_extract, #>>): parsing
+        # every render's meta and every rung's metrics in Python was most of the reading's time
         for r in conn.execute(sa.select(c.id, c.scene_id, c.render, c.side, c.same_as, c.image_digest,
-                                        c.stderr_digest, c.meta)).mappings():
+                                        c.stderr_digest, c.meta["speed_probe"].label("speed_probe"),
+                                        c.meta["machine_key"].as_string().label("machine_key"))).mappings():
             renders[r["scene_id"]][r["render"]] = dict(r)
         rungs: dict[int, list] = defaultdict(list)
         c = schema.rungs.c
         for r in conn.execute(sa.select(c.scene_id, c.rung, c.render, c.against, c.noise_free_rel_mse,
-                                        c.noise_free_rel_mse_stderr, c.scale, c.metrics)).mappings():
+                                        c.noise_free_rel_mse_stderr, c.scale,
+                                        c.metrics[("noise_free", "rel_mse_noise_stderr")].as_float()
+                                        .label("noise_stderr"))).mappings():
             rungs[r["scene_id"]].append(dict(r))
         samples: dict[int, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
         c = schema.timing_samples.c
         for r in conn.execute(sa.select(c.render_id, c["pass"], c.seconds).order_by(c.render_id, c.i)):
             samples[r[0]][r[1]].append(float(r[2]))
-    return scenes, renders, rungs, samples
+    return scenes, renders, rungs, _timing_stats(samples)
 
 
 def _noise_stderr(g) -> float | None:
     """A rung's noise-free error's standard error: the reference's noise alone, given the image
     (validation.measure.metrics.noise_free), where the run recorded it; else the pixels' spread,
     which also holds the image's own bias from pixel to pixel (larger: runs before it was recorded)."""
-    nf = (g["metrics"] or {}).get("noise_free") or {}
-    s = nf.get("rel_mse_noise_stderr")
+    s = g["noise_stderr"]
     return s if s is not None else g["noise_free_rel_mse_stderr"]
 
 
@@ -251,15 +256,30 @@ def _points(history, agree: _Agreement) -> dict[int, dict[tuple[str, str], Point
         for rid, r in rs.items():
             if r["side"] != "native" or r["same_as"]:
                 continue
-            probe = [float(x) for x in (r["meta"] or {}).get("speed_probe") or [] if x and x > 0]
-            timed_on = (r["meta"] or {}).get("machine_key")      # a cluster worker's; None: the run's
+            probe = [float(x) for x in r["speed_probe"] or [] if x and x > 0]
+            timed_on = r["machine_key"]                           # a cluster worker's; None: the run's
             pm = median(probe) if probe else None
             ps = relative_mad(probe) if probe else None
-            for p, xs in samples.get(r["id"], {}).items():
-                if xs:
-                    med, se, q25, q75 = median_and_stderr(xs)
-                    out[run_id][(name, f"timing/{rid}/{p}")] = Point(run_id, med, se, q25, q75, len(xs), pm, ps,
-                                                                     timed_on=timed_on)
+            for p, stats in samples.get(r["id"], {}).items():
+                med, se, q25, q75, n = stats
+                out[run_id][(name, f"timing/{rid}/{p}")] = Point(run_id, med, se, q25, q75, n, pm, ps,
+                                                                 timed_on=timed_on)
+    return out
+
+
+def _timing_stats(groups: dict[int, dict[str, list[float]]]) -> dict[int, dict[str, tuple]]:
+    """{render: {pass: (median, stderr, q25, q75, n)}} of the samples, the groups of one size at a
+    time (validation.timings.median_and_stderr_rows: the values median_and_stderr gives each)."""
+    by_size: dict[int, list[tuple[int, str]]] = defaultdict(list)
+    for rid, passes in groups.items():
+        for p, xs in passes.items():
+            if xs:
+                by_size[len(xs)].append((rid, p))
+    out: dict[int, dict[str, tuple]] = defaultdict(dict)
+    for n, keys in by_size.items():
+        med, se, q25, q75 = median_and_stderr_rows([groups[rid][p] for rid, p in keys])
+        for k, (rid, p) in enumerate(keys):
+            out[rid][p] = (float(med[k]), float(se[k]), float(q25[k]), float(q75[k]), n)
     return out
 
 
@@ -359,10 +379,13 @@ def _excursions(points: list[Point], window: int, skip: set) -> dict[int, float]
     to ``window`` valued points (not of the runs in ``skip``) on both sides, on the same side of
     both (two at least a side)."""
     valued = [p for p in points if p.value is not None and p.value > 0]
+    kept = [i for i, q in enumerate(valued) if q.run not in skip]     # the neighbours a point may have
     out = {}
     for i, p in enumerate(valued):
-        before = [q.value for q in valued[:i] if q.run not in skip][-window:]
-        after = [q.value for q in valued[i + 1:] if q.run not in skip][:window]
+        at = bisect.bisect_left(kept, i)                              # kept[:at] lie before i
+        after_at = at + 1 if at < len(kept) and kept[at] == i else at
+        before = [valued[j].value for j in kept[max(0, at - window):at]]
+        after = [valued[j].value for j in kept[after_at:after_at + window]]
         if len(before) < 2 or len(after) < 2:
             continue
         rl, rr = p.value / median(before), p.value / median(after)

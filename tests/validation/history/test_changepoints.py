@@ -100,3 +100,33 @@ def test_one_run_slowed_by_a_busy_machine_is_no_step():
     # r = 0.4 against 4 x 0.01: its variance x (0.4 / 0.04)^2
     assert C.isolated([1.0, 1.0, 1.4, 1.0, 1.0], np.full(5, 1e-4))[2] == pytest.approx(100)
     assert list(C.isolated([1.0, 1.0, 1.4, 1.4, 1.4], np.full(5, 1e-4))) == [1.0] * 5     # a step: nothing isolated
+
+
+def test_pelt_is_ruptures_bit_for_bit():
+    """validation's own PELT against ruptures.Pelt with the same cost: the same change points on
+    series with and without steps, short and up to EXACT_MAX long."""
+    import ruptures
+
+    from validation.history.changepoints import EXACT_MAX, MIN_SIZE, _WeightedL2, pelt, penalty
+    rng = np.random.default_rng(7)
+    for n in (4, 5, 8, 14, 40, 120, EXACT_MAX):
+        for trial in range(6 if n < 100 else 2):
+            y = rng.normal(0.0, 1.0, n) + np.where(np.arange(n) >= n // 2, 3.0 * (trial % 3), 0.0)
+            w = 1.0 / rng.uniform(0.5, 2.0, n) ** 2
+            want = ruptures.Pelt(custom_cost=_WeightedL2(w), min_size=MIN_SIZE, jump=1).fit(y).predict(
+                pen=penalty(n))[:-1]
+            assert pelt(y, w, penalty(n)) == list(want), (n, trial)
+
+
+def test_binary_segmentation_finds_the_steps_of_a_long_series():
+    """5,000 points (a history of years): the 2 % step and the 30 % step where they were planted,
+    and nothing in noise as stated."""
+    from validation.history.changepoints import find_steps
+    rng = np.random.default_rng(3)
+    n = 5000
+    y = 1.0 + 0.003 * rng.standard_normal(n)
+    y[2000:] *= 1.02
+    y[3500:] *= 1.3
+    steps = find_steps(y, np.full(n, 0.003))
+    assert [st.index for st in steps] == [2000, 3500]
+    assert find_steps(1.0 + 0.003 * rng.standard_normal(n), np.full(n, 0.003)) == []

@@ -99,6 +99,34 @@ def test_generated_on_postgresql(postgres_url, tmp_path):
             got = [r[0] for r in conn.exec_driver_sql(
                 "EXPLAIN SELECT render_id, pass, seconds FROM timing_samples ORDER BY render_id, i")]
         assert any("ix_timing_samples_render_id_i" in line for line in got) and not any("Sort" in x for x in got), got
-        assert len(m.run_ids) == 6
+        # the keys the series read out of the JSON columns (json_extract on SQLite, #>> on PostgreSQL)
+        from validation.history.series import measure_series, read_history
+        from validation.perf.history import MACHINE
+        every = measure_series(history, read_history(history, m.repo))
+        assert len(every) == plan.scenes * len(NATIVE) * (2 + len(PASSES) + 1)
+        timing = [p for s in every if s.measure.startswith("timing/") for p in s.points if p.value is not None]
+        assert timing and all(p.probe and p.timed_on == MACHINE["key"] for p in timing)
+        noise = [p for s in every if s.measure.startswith("noise_free/") for p in s.points if p.value is not None]
+        with history.transaction() as conn:
+            metrics = conn.execute(sa.select(schema.rungs.c.metrics)).scalars().all()
+        want = {x["noise_free"]["rel_mse_noise_stderr"] for x in metrics if x and "noise_free" in x}
+        assert noise and {p.stderr for p in noise} <= want
     finally:
         history.close()
+
+
+def test_a_long_series_is_thinned_to_what_a_chart_draws():
+    """5,000 points: at most CHART_POINTS plus the kept ones, every bucket's extremes (so the one
+    spike of the old part is there), every gap's break, the kept runs and the newest runs whole."""
+    from validation.history.decimation import CHART_POINTS, decimate
+    points = [{"run": i, "value": 1.0 + 1e-3 * (i % 10), "busy": None} for i in range(5000)]
+    points[1234]["value"] = 9.0                      # one spike in the old part
+    points[2000]["value"] = None                     # a failed commit
+    points[3001]["busy"] = "the speed probe took x 1.40"
+    shown = decimate(points, CHART_POINTS, keep={4321, 4322}, newest=100)
+    runs = [p["run"] for p in shown]
+    assert len(shown) <= CHART_POINTS + 3 + 1 and runs == sorted(runs)      # + the kept ones, + the gap
+    assert {1234, 2000, 3001, 4321, 4322} <= set(runs)
+    assert runs[-100:] == list(range(4900, 5000))
+    assert max(p["value"] for p in shown if p["value"] is not None) == 9.0
+    assert decimate(points[:CHART_POINTS], CHART_POINTS) == points[:CHART_POINTS]     # short: as it is
