@@ -105,10 +105,13 @@ def resolve(name: str, history=None, prefer_machine: str | None = None) -> Run:
     where = schema.runs.c.branch == name
     if _HEX.fullmatch(name):
         prefix = name.lower()
-        # a range as well as the prefix: SQLite's LIKE is case-insensitive and so walks no index;
-        # a SHA's characters are hex digits, all below "~"
-        where = sa.or_(where, sa.and_(schema.runs.c.commit_sha >= prefix, schema.runs.c.commit_sha < prefix + "~",
-                                      schema.runs.c.commit_sha.startswith(prefix)))
+        sha = schema.runs.c.commit_sha
+        # on SQLite a range as well: its LIKE is case-insensitive and so walks no index, and its
+        # strings compare byte by byte (a SHA's hex digits all lie below "~"); a server's collation
+        # may order "~" otherwise, so there the prefix alone
+        prefixed = sa.and_(sha >= prefix, sha < prefix + "~", sha.startswith(prefix)) if history.is_sqlite \
+            else sha.startswith(prefix)
+        where = sa.or_(where, prefixed)
     run_id = _newest(history, where, prefer_machine)
     if run_id is not None:
         return load_run(history, run_id)
