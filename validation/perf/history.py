@@ -103,9 +103,8 @@ class Planted:
 
 @dataclass
 class Made:
-    """The generated history: its repository, the commits (oldest first), the run ids recorded for
-    them (None: the failed commit's gap row is a run too, its id here), what was planted, and the
-    seconds each run's record took."""
+    """The generated history: its repository, the commits (oldest first), the run id recorded for
+    each (the failed commit's too: its gap row), what was planted, and the seconds each record took."""
     repo: Path
     shas: list[str]
     run_ids: list[int]
