@@ -49,8 +49,12 @@ system-deps:
 	  fi; \
 	fi
 
+# the ten slowest tests and the suite's wall time at the end (README, "Tests and lint": how it stays fast)
 test: setup
-	$(BIN)/python -m pytest -q tests
+	@start=$$(date +%s); \
+	  $(BIN)/python -m pytest -q --durations=10 tests; status=$$?; \
+	  t=$$(( $$(date +%s) - start )); \
+	  echo "make test: $$((t / 60))m$$((t % 60))s wall time (pytest exit status $$status)"; exit $$status
 
 # ruff (pyflakes, pycodestyle, isort, bugbear) and import-linter (no cycles, function-local imports
 # included; the renderer never imports the harness or Mitsuba): both configured in pyproject.toml
