@@ -35,6 +35,27 @@ def script_json(data) -> Markup:
     return Markup(json.dumps(data, sort_keys=True, allow_nan=False).translate(_SCRIPT_ESCAPES))
 
 
+class _CompiledTemplates(jinja2.BytecodeCache):
+    """The templates this process has compiled, kept in memory: Jinja keys each by the template's
+    file and checks it against the source's checksum, so an edited template compiles again. Every
+    page of a run (and every run of a test session) otherwise compiles the same templates anew,
+    about 0.1 s each."""
+
+    def __init__(self):
+        self._code: dict[str, bytes] = {}
+
+    def load_bytecode(self, bucket) -> None:
+        code = self._code.get(bucket.key)
+        if code is not None:
+            bucket.bytecode_from_string(code)
+
+    def dump_bytecode(self, bucket) -> None:
+        self._code[bucket.key] = bucket.bytecode_to_string()
+
+
+_COMPILED = _CompiledTemplates()
+
+
 def environment(*folders: Path | str) -> jinja2.Environment:
     """The Jinja environment of the harness's pages: templates looked up in ``folders`` in that
     order; autoescape on; an undefined name an error (a template never prints a blank for a key it
@@ -42,6 +63,7 @@ def environment(*folders: Path | str) -> jinja2.Environment:
     (``fmt``, ``ms``, ``pct``) and ``script_json``. A caller adds its own filters to the
     environment it got: each call makes a new one, shared with no other page."""
     env = jinja2.Environment(loader=jinja2.FileSystemLoader([str(f) for f in folders]), autoescape=True,
-                             trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
+                             trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined,
+                             bytecode_cache=_COMPILED)
     env.filters.update(fmt=numbers.number, ms=numbers.duration, pct=numbers.percent, script_json=script_json)
     return env
