@@ -1,4 +1,6 @@
 """``phong-validate reference SCENE -o OUT.exr [--spp N]`` and the dispatcher's error handling."""
+import contextlib
+import io
 import os
 import shutil
 import subprocess
@@ -21,6 +23,17 @@ def run(*args, env=None):
     return subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **(env or {})}, timeout=120)
 
 
+def in_process(*args):
+    """``phong-validate ARGS`` in this process (argparse's exits too), as run() answers: returncode, stdout, stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            status = cli.main(list(args))
+        except SystemExit as e:
+            status = e.code
+    return subprocess.CompletedProcess(args, status, out.getvalue(), err.getvalue())
+
+
 def test_reference_writes_mean_and_stderr(write_scene, tiny_scene_text, tmp_path, isolated_cache):
     scene = write_scene(tiny_scene_text)
     out = tmp_path / "refs" / "tiny.exr"
@@ -33,7 +46,7 @@ def test_reference_writes_mean_and_stderr(write_scene, tiny_scene_text, tmp_path
     assert sorted(p.name for p in out.parent.iterdir()) == ["tiny.exr", "tiny_stderr.exr"]
     assert "Traceback" not in r.stderr
     # the second run comes from the cache: the same bytes of image
-    r2 = run("reference", str(scene), "-o", str(tmp_path / "again.exr"), "--spp", "32")
+    r2 = in_process("reference", str(scene), "-o", str(tmp_path / "again.exr"), "--spp", "32")
     assert r2.returncode == 0 and "(cached)" in r2.stdout
     assert np.array_equal(phong.read_exr(tmp_path / "again.exr"), mean)
 
@@ -50,8 +63,13 @@ BAD_SCENE = scene_text(camera=camera_at((0, 0, 4), size=16), materials=[material
                        lights=[spot_light((0, 3, 0), (0, 0, 0), 20, 30, beam=40)])
 
 
-@pytest.mark.parametrize("case", ["missing", "bad-key", "bad-toml", "png", "spp-1", "spp-x", "folder", "no-output"])
-def test_bad_input_is_one_line_and_exit_2(case, write_scene, tiny_scene_text, tmp_path):
+# Each case in this process (the same main, its exit status and stderr; an exception that escaped
+# it would fail the test), and "bad-key" through the console script too: one subprocess shows the
+# real script's exit status and one-line stderr, the others need not pay its ~2 s of imports.
+@pytest.mark.parametrize("case, through", [pytest.param(c, in_process, id=c) for c in (
+    "missing", "bad-key", "bad-toml", "png", "spp-1", "spp-x", "folder", "no-output")]
+    + [pytest.param("bad-key", run, id="bad-key-script")])
+def test_bad_input_is_one_line_and_exit_2(case, through, write_scene, tiny_scene_text, tmp_path):
     good = write_scene(tiny_scene_text, "good.toml")
     out = tmp_path / "out.exr"
     args = {
@@ -67,7 +85,7 @@ def test_bad_input_is_one_line_and_exit_2(case, write_scene, tiny_scene_text, tm
     if case == "folder":
         (tmp_path / "x.exr").mkdir()
         args[-1] = str(tmp_path / "x.exr")
-    r = run(*args)
+    r = through(*args)
     assert r.returncode == 2, (r.stdout, r.stderr)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr and "error" in lines[0], r.stderr
@@ -81,16 +99,16 @@ def test_bad_input_is_one_line_and_exit_2(case, write_scene, tiny_scene_text, tm
 def test_unwritable_output_is_exit_2(write_scene, tiny_scene_text, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    r = run("reference", str(write_scene(tiny_scene_text)), "-o", str(blocker / "out.exr"), "--spp", "4")
+    r = in_process("reference", str(write_scene(tiny_scene_text)), "-o", str(blocker / "out.exr"), "--spp", "4")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
 
 
 def test_help_lists_subcommands():
     r = run("--help")
     assert r.returncode == 0 and "reference" in r.stdout
-    r = run()
+    r = in_process()               # the script's own exit status is the --help's above and bad-key-script's
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    r = run("nonsense")
+    r = in_process("nonsense")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert set(cli.SUBCOMMANDS) >= {"reference"}
 
