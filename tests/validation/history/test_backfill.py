@@ -164,15 +164,18 @@ def test_backfill_interrupted_then_completed_then_skipped(repo, tmp_path):
     assert status == 2 and "records a commit that failed (the run exited 1: RuntimeError: broken on purpose)" in err
 
 
-def test_bad_ranges_and_reserved_options(repo, tmp_path):
+def test_bad_ranges_and_reserved_options(repo, tmp_path, monkeypatch):
     repo, shas = repo
+    # in this process (each is refused before a commit runs); the script's own exit status and
+    # stderr are the last case's, through a subprocess
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setenv("PHONG_CACHE", str(tmp_path / "cache"))
     for argv, message in ((["nosuchref..HEAD", *RUN], "nosuchref..HEAD: nosuchref is not a commit of"),
                           ([f"{shas['base']}..{shas['kd']}", *RUN, "-o", "x"], "-o is set by the backfill itself"),
                           ([f"{shas['base']}..{shas['kd']}"], "history: give the scenes to run")):
-        p = subprocess.run([sys.executable, "-m", "validation", "history", *argv, "--repo", str(repo), "--history",
-                            str(tmp_path / "h.sqlite")], cwd=ROOT, env=_env(tmp_path), capture_output=True,
-                           text=True, timeout=120)
-        assert p.returncode == 2 and message in p.stderr and p.stderr.count("\n") == 1, p.stderr
+        status, _, err = phong_validate(["history", *argv, "--repo", str(repo), "--history",
+                                         str(tmp_path / "h.sqlite")])
+        assert status == 2 and message in err and err.count("\n") == 1, err
     p = subprocess.run([sys.executable, "-m", "validation", "history", f"{shas['base']}..{shas['kd']}", "--repo",
                         str(repo), *RUN], cwd=ROOT, env=_env(tmp_path), capture_output=True, text=True, timeout=120)
     assert (p.returncode, p.stderr) == (2, "phong-validate: error: history: --history DB is required "
