@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import statistics
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
 
 from tests.validation.history.conftest import phong_validate
 from tests.validation.history.faults import slower_frame
+from tests.validation.history.rates import rounds
 from validation.history import compare as C
 from validation.history.database import open_history
 from validation.history.record import load_run
@@ -71,11 +71,7 @@ def one(folder: Path) -> dict:
 
 
 def main(n: int) -> None:
-    rows = []
-    for k in range(n):
-        with tempfile.TemporaryDirectory(prefix="compare-rates-") as tmp:
-            rows.append(one(Path(tmp)))
-        print(k, rows[-1], flush=True)
+    rows = rounds(n, one, "compare-rates-")
     print(f"same code, no regression: {sum(not r['same_code_regressions'] for r in rows)} of {n} "
           f"(untested timings a comparison: median {statistics.median(r['same_code_untested'] for r in rows)} of "
           f"{rows[0]['timings']}); x 2 frame total found (native_phong total slower): "

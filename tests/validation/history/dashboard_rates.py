@@ -7,9 +7,9 @@ shade pass) and timing change points at other commits. Each history takes about 
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
+from tests.validation.history.rates import rounds
 from tests.validation.history.test_dashboard import KD_AT, SLOW_AT, _by_commit, build_history
 
 
@@ -28,11 +28,7 @@ def one(folder: Path) -> dict:
 
 
 def main(n: int) -> None:
-    rows = []
-    for k in range(n):
-        with tempfile.TemporaryDirectory(prefix="dashboard-rates-") as tmp:
-            rows.append(one(Path(tmp)))
-        print(k, rows[-1], flush=True)
+    rows = rounds(n, one, "dashboard-rates-")
     print(f"unchanged code, no change point: {sum(not r['unchanged'] for r in rows)} of {n}; "
           f"kd step at commit {KD_AT}: {sum(r['kd'] for r in rows)} of {n}, an accuracy change point elsewhere: "
           f"{sum(bool(r['accuracy_elsewhere']) for r in rows)} of {n}; the kd step in a noise-free series: "
