@@ -10,12 +10,13 @@ chunk), at full float precision:
   ``roughnessFactor`` -> roughness (defaults 1, 1, 1 as glTF says), ``baseColorTexture`` -> a
   texture of the base colour (sRGB; an image inside a ``.glb`` is copied once to
   ``$PHONG_CACHE/textures/<its SHA-256>``, a file the ``.gltf`` names is read where it is); the
-  texture's mean then stands for the base colour wherever texels are not seen, times
-  ``baseColorFactor`` only where that is white (a factor that tints a texture is named in a
-  warning and ignored). A texture's sampler gives its filter (``magFilter`` NEAREST: nearest,
-  else bilinear; a mipmapped ``minFilter`` is drawn without mip-maps, named) and wrap mode
-  (``wrapS``: CLAMP_TO_EDGE clamp, MIRRORED_REPEAT mirror, REPEAT repeat; one mode serves both
-  axes, a different ``wrapT`` is named); no sampler: bilinear, repeat.
+  base colour is ``baseColorFactor`` x the texel (the factor's rgb linear, the texel
+  sRGB-decoded: a tinted texture, phong.textures.tinted, read by both renderers), whose mean
+  stands for the base colour wherever texels are not seen. A texture's sampler gives its
+  filter (``magFilter`` NEAREST: nearest, else bilinear; a mipmapped ``minFilter`` is drawn
+  without mip-maps, named) and wrap mode (``wrapS``: CLAMP_TO_EDGE clamp, MIRRORED_REPEAT
+  mirror, REPEAT repeat; one mode serves both axes, a different ``wrapT`` is named); no
+  sampler: bilinear, repeat.
   ``metallicRoughnessTexture`` (linear; blue: metallic, green: roughness, times the factors):
   its mean metallic and roughness are drawn (per-texel values are not; named);
 - emission: ``emissiveFactor`` (times ``KHR_materials_emissive_strength``, times the mean of
@@ -191,8 +192,6 @@ def materials(doc: dict, path, warn) -> dict[str, dict]:
         texture = None
         if "baseColorTexture" in pbr:
             texture = _texture(doc, path, pbr["baseColorTexture"], "baseColorTexture", name, warn, ignored)
-            if texture is not None and any(float(x) != 1.0 for x in base[:3]):
-                ignored.append("baseColorFactor (tinting a baseColorTexture)")
         mr = None
         if "metallicRoughnessTexture" in pbr:
             mr = _texture(doc, path, pbr["metallicRoughnessTexture"], "metallicRoughnessTexture", name, warn, ignored)

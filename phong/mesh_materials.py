@@ -149,9 +149,11 @@ def _gltf_emission(t: dict, scene_file, key: str) -> tuple:
 
 def _principled(name: str, t: dict, scene_file, key: str) -> Material:
     """The principled Material of a glTF material's table (phong.gltf.materials): the base-colour
-    texture with its sampler; a metallic-roughness texture's mean blue (metallic) and green
-    (roughness) times the factors."""
+    texture with its sampler, tinted by the base colour factor (phong.textures.tinted); a
+    metallic-roughness texture's mean blue (metallic) and green (roughness) times the factors."""
     tex = _gltf_texture(t["texture"], scene_file, key)
+    if tex is not None:         # glTF's base colour: baseColorFactor x the texel
+        tex = textures.tinted(tex, t["diffuse"], gltf.cache_root() / "textures", file=scene_file, key=key)
     metallic, roughness = t["metallic"], t["roughness"]
     mr = _gltf_texture(t["metallic_roughness"], scene_file, key, raw=True)
     if mr is not None:

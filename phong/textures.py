@@ -33,6 +33,15 @@ looked up per sample in Phong shading, at each vertex in Gouraud shading (the mo
 there) and at the centroid's uv in flat shading (likewise); Mitsuba's ``bitmap`` of the same file
 gives the reference's phong plugin its alpha at each hit the same way.
 
+A tinted texture (a glTF base colour: ``baseColorFactor`` times ``baseColorTexture``) is a
+texture of its own, made once: the decoded texels times the factor f (linear RGB),
+
+    c_tinted = f c_linear,
+
+kept in linear float32 as an EXR in the cache folder, named by the source's digest, its decoding
+and f. Both renderers read that one file, so they draw exactly the same texels (Mitsuba's
+``bitmap`` has no scale of its own); a white f is the texture itself, unchanged.
+
 Images are decoded once per content (the SHA-256 of the file's bytes and ``raw``); a
 :class:`TextureMap` carries that digest and the image's mean colour, which is what every part of
 the harness that cannot see texels (regions, fits, the atlas) takes for the material's colour.
@@ -46,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .image import write_exr
 from .scene import Color, SceneError
 
 FILTERS = ("bilinear", "nearest")
@@ -104,6 +114,25 @@ def load(path, filter: str = "bilinear", wrap: str = "repeat", raw: bool = False
 def texels(tex: TextureMap) -> np.ndarray:
     """(H, W, 3) float32 linear RGB of a loaded texture (row 0: the image's top)."""
     return _decoded(tex.digest, tex.path.suffix.lower(), tex.linear, None)
+
+
+def tinted(tex: TextureMap, factor, folder, *, file=None, key: str = "") -> TextureMap:
+    """``tex`` times the linear RGB ``factor`` (module docstring): the texture itself where the
+    factor is white, else the EXR ``folder/<SHA-256 of digest, decoding, factor>.exr`` (written
+    once) loaded with ``tex``'s filter and wrap mode; a SceneError naming ``file`` and ``key``
+    when the folder cannot be written."""
+    f = tuple(float(x) for x in factor)
+    if f == (1.0, 1.0, 1.0):
+        return tex
+    name = hashlib.sha256(f"{tex.digest} {tex.path.suffix.lower()} {tex.linear} {f!r}".encode()).hexdigest()
+    out = Path(folder) / f"{name}.exr"
+    if not out.is_file():
+        a = texels(tex).astype(np.float64) * np.asarray(f, dtype=np.float64)
+        try:
+            write_exr(out, a.astype(np.float32))
+        except OSError as e:
+            raise SceneError(file, key, f"cannot write the tinted texture {out}: {e.strerror or e}") from None
+    return load(out, tex.filter, tex.wrap, tex.raw, file=file, key=key)
 
 
 _cache: dict[tuple[str, str, bool], np.ndarray] = {}

@@ -1,5 +1,6 @@
 """glTF 2.0 materials (phong.gltf, phong.mesh_materials): a texture's sampler gives its filter and
-wrap mode, emission (factor, strength, texture) makes an area light, a metallic-roughness
+wrap mode, a base colour factor tints the base colour texture (factor x texel, the same texels for
+the reference), emission (factor, strength, texture) makes an area light, a metallic-roughness
 texture's mean is drawn, and normal and occlusion maps are named in a warning and ignored. The
 files are written here: two quads in a .gltf whose buffer is a data URI, images beside it."""
 import base64
@@ -144,3 +145,76 @@ def test_non_finite_factors_are_the_defaults_never_nan(folder):
     assert m.diffuse == (1.0, 0.5, 0.5) and (m.metallic, m.roughness) == (1.0, 0.5)
     assert any("a non-finite baseColorFactor" in w and "a non-finite metallicFactor" in w for w in s.warnings)
     assert np.isfinite(phong.render(s)).all()
+
+
+TINT = [0.8, 0.5, 0.25]
+
+
+def _tinted_quad(folder, image, factor=TINT):
+    """The quad with ``image`` as its base-colour texture times ``factor`` (metallic 0, roughness 0.5),
+    lit by a directional light, 16 x 16 pixels."""
+    pbr = {"baseColorFactor": [*factor, 1.0], "baseColorTexture": {"index": 0}, "metallicFactor": 0.0,
+           "roughnessFactor": 0.5}
+    quad = {"name": "quad", "pbrMetallicRoughness": pbr}
+    path = write_gltf(folder, [quad, {"name": "lamp"}], [{"source": 0}], [], [image])
+    doc = {"camera": {"eye": [0, 0, 3], "target": [0, 0, 0], "width": 16, "height": 16},
+           "light": [{"type": "directional", "direction": [-0.3, -0.4, -1], "irradiance": 3.0}],
+           "object": [{"shape": "mesh", "file": path.name, "materials": "file"}]}
+    return phong.parse_scene(doc, folder / "scene.toml")
+
+
+@pytest.fixture
+def tint(folder, monkeypatch):
+    """A 4 x 4 asymmetric texture and a black one; the cache in the test's folder."""
+    monkeypatch.setenv("PHONG_CACHE", str(folder / "cache"))
+    y, x = np.mgrid[0:4, 0:4]
+    Image.fromarray(np.stack([40 + 60 * x, 40 + 60 * y, 200 - 40 * x], -1).astype(np.uint8)).save(folder / "tint.png")
+    Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(folder / "black.png")
+    return folder
+
+
+def test_a_base_color_factor_tints_the_texture_texel_by_texel(tint):
+    """glTF's base colour is factor x texel: the drawn texels are the decoded ones times the factor
+    (float32, exactly), made once (a second load reads the same file), the mean likewise; the
+    warning no longer names the factor; a white factor is the texture itself, unchanged."""
+    from phong import textures
+    plain = textures.load(tint / "tint.png")
+    s = _tinted_quad(tint, "tint.png")
+    t = _material(s, "quad").diffuse_map
+    assert t.path.parent == tint / "cache" / "textures" and t.path.suffix == ".exr"
+    want = (textures.texels(plain).astype(np.float64) * TINT).astype(np.float32)
+    assert np.array_equal(textures.texels(t), want)
+    assert t.mean == pytest.approx(tuple(m * f for m, f in zip(plain.mean, TINT, strict=True)), rel=1e-6)
+    assert _material(s, "quad").diffuse == t.mean
+    assert (t.filter, t.wrap, t.raw) == ("bilinear", "repeat", False)
+    assert not any("baseColorFactor" in w for w in s.warnings)
+    written = t.path.stat().st_mtime_ns
+    again = _material(_tinted_quad(tint, "tint.png"), "quad").diffuse_map
+    assert (again.path, again.digest, again.path.stat().st_mtime_ns) == (t.path, t.digest, written)
+    white = _material(_tinted_quad(tint, "tint.png", [1.0, 1.0, 1.0]), "quad").diffuse_map
+    assert white == plain
+    # the reference's bitmap reads the tinted file
+    from validation.mitsuba.scene import bsdf_spec
+    spec = bsdf_spec(_material(s, "quad"))["base_color"]
+    assert (spec["filename"], spec["digest"]) == (str(t.path), t.digest)
+
+
+def test_a_cache_that_cannot_be_written_is_a_one_line_scene_error(tint, monkeypatch):
+    (tint / "not-a-folder").write_text("")
+    monkeypatch.setenv("PHONG_CACHE", str(tint / "not-a-folder"))
+    with pytest.raises(phong.SceneError) as e:
+        _tinted_quad(tint, "tint.png")
+    text = str(e.value)
+    assert "cannot write the tinted texture" in text and str(tint / "scene.toml") in text and "\n" not in text
+
+
+def test_the_native_image_of_a_tinted_quad_is_the_factor_times_the_untinted(tint):
+    """With B the image under a black texture (the specular part alone: ks = 0.04 does not follow the
+    texture), the tinted image P and the untinted U: P - B = factor x (U - B), within float32."""
+    tinted = phong.render(_tinted_quad(tint, "tint.png"))
+    plain = phong.render(_tinted_quad(tint, "tint.png", [1, 1, 1]))
+    black = phong.render(_tinted_quad(tint, "black.png"))
+    lit = (plain - black).max(-1) > 0.05
+    assert lit.sum() > 50
+    np.testing.assert_allclose((tinted - black)[lit], ((plain - black) * TINT)[lit], rtol=1e-5, atol=1e-6)
+    assert not np.allclose(tinted[lit], plain[lit], rtol=0.05)

@@ -126,3 +126,30 @@ def test_a_worker_gets_absolute_texture_paths_and_their_digests(folder, monkeypa
     moved = suite.absolute(scene)
     assert moved.materials[0].diffuse_map.path == folder / "grad.png"
     assert suite.file_digests(scene)[str(folder / "grad.png")] == file_digest(folder / "grad.png")
+
+
+def test_a_gltf_base_color_factor_tints_the_texture_in_both_renderers(folder, tmp_path, monkeypatch):
+    """A glTF quad whose baseColorFactor tints its baseColorTexture: both renderers read the one
+    tinted texture (factor x decoded texels) and agree by the agreement test; the reference is
+    Mitsuba's ``phong`` plugin of the mapped coefficients (the BRDF-model rung: the texture, not
+    the principled-to-Phong mapping, is under test)."""
+    from tests.phong.test_gltf import write_gltf
+    monkeypatch.setenv("PHONG_CACHE", str(tmp_path / "cache"))
+    quad = {"name": "quad", "pbrMetallicRoughness": {"baseColorFactor": [0.9, 0.4, 0.2, 1.0],
+                                                     "baseColorTexture": {"index": 0}, "metallicFactor": 0.0,
+                                                     "roughnessFactor": 0.5}}
+    Image.open(folder / "grad.png").save(tmp_path / "grad.png")
+    path = write_gltf(tmp_path, [quad, {"name": "lamp"}], [{"source": 0}], [], ["grad.png"])
+    doc = scene_doc(camera=camera_at((0, 0, 3), fov=45, size=32), materials=[],
+                    objects=[{"shape": "mesh", "file": path.name, "materials": "file"}],
+                    lights=[directional_light([-0.3, -0.4, -1], math.pi)], name="tinted")
+    scene = phong.parse_scene(doc, tmp_path / "tinted.toml")
+    a, frame, ref = _agree(scene, materials="phong")
+    assert a.passed, a.note
+    assert a.pixels_tested > 300
+    # the reference is tinted: its red over blue on the quad is 3.39 (untinted 1.48: the factor's
+    # 0.9 / 0.2 on the diffuse part, the grey specular part unchanged; a factor applied to the
+    # sRGB-encoded texels instead would give far more)
+    quad_pixels = frame.buffers["triangle"] >= 0
+    r, b = ref.mean[quad_pixels][:, 0].sum(), ref.mean[quad_pixels][:, 2].sum()
+    assert 3.2 < r / b < 3.6
