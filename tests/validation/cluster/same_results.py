@@ -1,5 +1,5 @@
 """Two metrics.json documents compared apart from what is about the run rather than its results:
-times (every ``*_s``, ``seconds``, the timing samples and speed probes), dates, the command, the
+times (every ``*_s``, ``seconds``, the timing samples, speed probes and phases), dates, the command, the
 settings, the machines and workers, cache bookkeeping (``cached``, keys) and file names."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import re
 
 VOLATILE = re.compile(r"(^|_)(s|seconds|wall_s|first_frame_s|with_s|without_s|cost_s|noise_s|shadow_pass_s|"
                       r"created|command|cached|key|file|page|exit_status|runs|finished)$")
-ABOUT_THE_RUN = ("timings", "timing_samples", "speed_probe", "versions", "machine", "settings", "source")
+ABOUT_THE_RUN = ("timings", "timing_samples", "speed_probe", "phases", "versions", "machine", "settings", "source")
 
 
 def differences(a, b, path=()) -> list[tuple]:
