@@ -420,6 +420,8 @@ def _native(renderer, rid, label, shading, model, k, progress, buffers=False, ru
     followed by a sample of the machine's speed."""
     with progress.render(label, 1 + runs) as advance:
         first = renderer.render(shading, model, k, buffers=buffers)
+        if buffers:   # a frame with buffers takes another path: record the frozen pixel pass untimed too,
+            renderer.render(shading, model, k)   # or the first timed frame pays its recording and compile
         speed_probe(backend)                           # its kernel compiles once, untimed
         advance(1)
         samples: dict[str, list[float]] = {}
