@@ -130,45 +130,20 @@ class Reference:
 _integrators: dict[str, type] = {}
 
 
-def _define_integrator():
-
-    class RGBMoment(mi.SamplingIntegrator):
-        """Radiance L of the nested integrator, plus L^2 per RGB channel as AOVs m2.R/G/B."""
-
-        def __init__(self, props):
-            mi.SamplingIntegrator.__init__(self, props)
-            self.nested = props.get("nested")
-            if self.nested is None:
-                raise ValueError("rgb_moment: needs a nested integrator")
-
-        def sample(self, scene, sampler, ray, medium=None, active=True):
-            L, valid, aovs = self.nested.sample(scene, sampler, ray, medium, active)
-            return L, valid, [L[0] * L[0], L[1] * L[1], L[2] * L[2]] + list(aovs)
-
-        def aov_names(self):
-            return ["m2.R", "m2.G", "m2.B"] + list(self.nested.aov_names())
-
-        def traverse(self, callback):
-            callback.put("nested", self.nested, mi.ParamFlags.NonDifferentiable)
-
-        def to_string(self):
-            return f"RGBMoment[nested = {self.nested}]"
-
-    return RGBMoment
+def _wavelength_weight(wavelengths):
+    """1 / pdf of the sensor's wavelength sample (sample_rgb_spectrum): the weight the film gives
+    each sample's spectrum (the ray weight the integrator does not see)."""
+    pdf = mi.pdf_rgb_spectrum(wavelengths)
+    return dr.select(pdf > 0, dr.rcp(pdf), 0.0)
 
 
-def _define_spectral_integrator():
+def _define_integrator(spectral: bool):
+    """The ``rgb_moment`` integrator of the current variant: radiance L of the nested integrator,
+    plus c^2 per channel as the AOVs m2.R/G/B, c the sample's linear RGB: L itself in an RGB
+    variant; in a spectral one, L at its wavelengths as linear sRGB (the film's own conversion,
+    L / pdf -> XYZ -> sRGB), so that the film averages L into the same c."""
 
-    def _wavelength_weight(wavelengths):
-        """1 / pdf of the sensor's wavelength sample (sample_rgb_spectrum): the weight the film gives
-        each sample's spectrum (the ray weight the integrator does not see)."""
-        pdf = mi.pdf_rgb_spectrum(wavelengths)
-        return dr.select(pdf > 0, dr.rcp(pdf), 0.0)
-
-    class SpectralMoment(mi.SamplingIntegrator):
-        """A spectral variant's ``rgb_moment``: each sample's spectral radiance L at its wavelengths
-        as linear sRGB c (the film's own conversion, L / pdf -> XYZ -> sRGB), and c^2 per channel as
-        the AOVs m2.R/G/B; the film averages L into the same c."""
+    class Moment(mi.SamplingIntegrator):
 
         def __init__(self, props):
             mi.SamplingIntegrator.__init__(self, props)
@@ -178,7 +153,8 @@ def _define_spectral_integrator():
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             L, valid, aovs = self.nested.sample(scene, sampler, ray, medium, active)
-            c = mi.spectrum_to_srgb(L * _wavelength_weight(ray.wavelengths), ray.wavelengths, active)
+            c = mi.spectrum_to_srgb(L * _wavelength_weight(ray.wavelengths), ray.wavelengths, active) \
+                if spectral else L
             return L, valid, [c[0] * c[0], c[1] * c[1], c[2] * c[2]] + list(aovs)
 
         def aov_names(self):
@@ -188,9 +164,9 @@ def _define_spectral_integrator():
             callback.put("nested", self.nested, mi.ParamFlags.NonDifferentiable)
 
         def to_string(self):
-            return f"SpectralMoment[nested = {self.nested}]"
+            return f"{'Spectral' if spectral else 'RGB'}Moment[nested = {self.nested}]"
 
-    return SpectralMoment
+    return Moment
 
 
 def _clip_gamut(m1: np.ndarray) -> np.ndarray:
@@ -202,7 +178,7 @@ def _clip_gamut(m1: np.ndarray) -> np.ndarray:
 def _register_integrator():
     v = mi.variant()
     if v not in _integrators:
-        cls = _define_spectral_integrator() if mi.is_spectral else _define_integrator()
+        cls = _define_integrator(spectral=bool(mi.is_spectral))
         mi.register_integrator("rgb_moment", lambda props: cls(props))
         _integrators[v] = cls
 
@@ -217,7 +193,7 @@ def _code_digest(variant: str = "") -> str:
     """The source of the BSDF plugins and of the moment integrator (the spectral one in a spectral
     variant): a change re-renders."""
     if "spectral" in variant:
-        return source_digest(bsdf, _define_spectral_integrator, _clip_gamut)
+        return source_digest(bsdf, _define_integrator, _wavelength_weight, _clip_gamut)
     return source_digest(bsdf, _define_integrator)
 
 
