@@ -195,21 +195,10 @@ def test_history_records_a_commit_s_hostile_scenes_in_its_own_tree(root, tmp_pat
     """`history BASE..NEXT` on a copy of this checkout: NEXT's own run of three hostile scenes (a child
     process in a worktree), recorded; nothing lands in the tree but the history, its images, the
     environments and the logs."""
-    from tests.builders import ROOT
-    from tests.validation.history.test_backfill import _commit, _git
+    from tests.validation.history.test_backfill import _commit, copy_of_this_checkout
     from validation.history.database import open_history
     from validation.history.record import load_run
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("needs git and this checkout's repository")
-    repo = tmp_path_factory.mktemp("hostile-repo") / "repo"
-    files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard", "-z"], check=True,
-                           capture_output=True, text=True).stdout.split("\0")
-    for f in filter(None, files):
-        if (ROOT / f).is_file():
-            (repo / f).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / f, repo / f)
-    _git(repo, "init", "-q", "-b", "main")
-    _git(repo, "add", "-A")
+    repo = copy_of_this_checkout(tmp_path_factory.mktemp("hostile-repo") / "repo")
     base = _commit(repo, "base: this checkout")
     with open(repo / "README.md", "a") as f:
         f.write("\nA line of the hostile-names test.\n")

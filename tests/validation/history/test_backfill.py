@@ -50,6 +50,23 @@ def _git(repo, *args) -> str:
                           env=dict(os.environ, **GIT_ENV)).stdout.strip()
 
 
+def copy_of_this_checkout(repo: Path) -> Path:
+    """``repo``: a new git repository (branch main) holding this checkout's files as they are (the
+    tracked ones and the untracked ones git does not ignore), added but not committed; skips the
+    test without git or this checkout's repository."""
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("needs git and this checkout's repository")
+    files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard", "-z"], check=True,
+                           capture_output=True, text=True).stdout.split("\0")
+    for f in filter(None, files):
+        if (ROOT / f).is_file():
+            (repo / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, repo / f)
+    _git(repo, "init", "-q", "-b", "main")
+    _git(repo, "add", "-A")
+    return repo
+
+
 def _commit(repo, message) -> str:
     _git(repo, "commit", "-q", "-a", "-m", message)
     return _git(repo, "rev-parse", "HEAD")
@@ -57,17 +74,7 @@ def _commit(repo, message) -> str:
 
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory):
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("needs git and this checkout's repository")
-    files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard", "-z"], check=True,
-                           capture_output=True, text=True).stdout.split("\0")
-    repo = tmp_path_factory.mktemp("backfill") / "repo"
-    for f in filter(None, files):
-        if (ROOT / f).is_file():
-            (repo / f).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / f, repo / f)
-    _git(repo, "init", "-q", "-b", "main")
-    _git(repo, "add", "-A")
+    repo = copy_of_this_checkout(tmp_path_factory.mktemp("backfill") / "repo")
     shas = {"base": _commit(repo, "base: this checkout")}
     with open(repo / "README.md", "a") as f:
         f.write("\nA line of the backfill test.\n")

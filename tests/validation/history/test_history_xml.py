@@ -2,16 +2,14 @@
 checked out; a real backfill of one commit (this checkout's files) runs the XML scene with its -D
 defines through the commit's own `run` and records it."""
 import os
-import shutil
 import subprocess
 import sys
 
-import pytest
 import sqlalchemy as sa
 
 from tests.builders import ROOT
 from tests.validation.history.conftest import phong_validate
-from tests.validation.history.test_dashboard import GIT_ENV
+from tests.validation.history.test_backfill import _git, copy_of_this_checkout
 from tests.validation.mitsuba.xml_scenes import sensor, small_scene, write
 from validation.history import schema as t
 from validation.history.database import open_history
@@ -28,23 +26,8 @@ def test_history_refuses_a_malformed_define_before_any_commit(tmp_path):
     assert not db.exists()
 
 
-def _git(repo, *args) -> str:
-    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True,
-                          env=dict(os.environ, **GIT_ENV)).stdout.strip()
-
-
 def test_history_backfills_an_xml_scene_with_its_defines(tmp_path):
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("needs git and this checkout's repository")
-    files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard", "-z"], check=True,
-                           capture_output=True, text=True).stdout.split("\0")
-    repo = tmp_path / "repo"
-    for name in filter(None, files):
-        if (ROOT / name).is_file():
-            (repo / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / name, repo / name)
-    _git(repo, "init", "-q", "-b", "main")
-    _git(repo, "add", "-A")
+    repo = copy_of_this_checkout(tmp_path / "repo")
     _git(repo, "commit", "-q", "-m", "this checkout")
     sha = _git(repo, "rev-parse", "HEAD")
     scene, db = _tiny(tmp_path), tmp_path / "history.sqlite"
